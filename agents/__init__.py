@@ -1,0 +1,1 @@
+"""Policies for pursuit_env: the paper's scripted planners and learned agents."""

@@ -1,0 +1,241 @@
+"""What every potential field shares: boundary conditions, targets, sampling at points.
+
+A field holds ``V`` on the free cells of a workspace, with ``V = C`` on Gamma (BVP-1) or
+``dV/dn = 0`` there and ``V = C`` at the pursuer's start (BVP-2), and ``V = 0`` on the
+target discs. Internally it stores ``U = C - V`` in float64: far from the target ``U``
+falls to 1e-10 and below, where ``V`` would round to ``C`` and lose its gradient, so all
+gradients are taken from ``U``.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from ..workspace import Workspace
+from .operators import Boundary, check_boundary, disc_weights
+
+
+def check_positive(name: str, value: float) -> float:
+    """``float(value)``, or a ValueError naming ``name`` unless finite and > 0."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+    return v
+
+
+class PotentialField(ABC):
+    """Base class of :class:`HarmonicField`, :class:`DiffusionField`, :class:`WaveField`.
+
+    Parameters
+    ----------
+    workspace : Workspace
+        The map; the field lives on its free cells.
+    boundary : {"dirichlet", "neumann"}
+        ``"dirichlet"`` is the paper's BVP-1 (``V = C`` on Gamma, eq. 8); ``"neumann"``
+        is BVP-2 (``dV/dn = 0`` on Gamma, ``V = C`` at the pursuer's start, eq. 9).
+    C : float
+        The potential on Gamma (BVP-1) or at the start (BVP-2); the paper's ``C > 0``.
+    target_radius : float
+        Radius in metres of the target disc on which ``V = 0`` (the capture radius is a
+        natural choice). At least half a cell; below about 1.2 cells the disc has no cell
+        of full weight and the minimum of ``V`` stays above 0.
+
+    Notes
+    -----
+    Usage: ``reset(targets, start=...)`` once, then ``step(dt, targets)`` per env step.
+    ``targets`` is a ``(k, 2)`` array (or one ``(2,)`` point) of disc centres in metres;
+    several discs are sinks at once (every live evader, or every pursuer for an evader).
+    """
+
+    def __init__(
+        self,
+        workspace: Workspace,
+        *,
+        boundary: Boundary = "dirichlet",
+        C: float = 1.0,
+        target_radius: float = 0.5,
+    ) -> None:
+        if not isinstance(workspace, Workspace):
+            raise TypeError(f"workspace must be a Workspace, got {type(workspace).__name__}")
+        self.workspace = workspace
+        self.boundary = check_boundary(boundary)
+        self.C = check_positive("C", C)
+        self.target_radius = check_positive("target_radius", target_radius)
+        if self.target_radius < 0.5 * workspace.cell_size:
+            raise ValueError(
+                f"target_radius {target_radius} m is below half a cell "
+                f"({0.5 * workspace.cell_size} m); allowed: >= cell_size / 2"
+            )
+        self.time = 0.0
+        self._targets: np.ndarray | None = None
+        self._start: np.ndarray | None = None
+        self._last_dt = 0.0
+
+    # ---------------------------------------------------------------- lifecycle
+
+    def _check_targets(self, targets: np.ndarray) -> np.ndarray:
+        t = np.asarray(targets, dtype=float)
+        if t.ndim == 1:
+            t = t.reshape(1, 2) if t.shape == (2,) else t
+        if t.ndim != 2 or t.shape[1] != 2 or t.shape[0] == 0:
+            raise ValueError(
+                f"targets must be a (2,) point or a (k, 2) array with k >= 1, got {t.shape}"
+            )
+        return self.workspace.check_points("target", t)
+
+    def _check_start(self, start: np.ndarray | None) -> np.ndarray | None:
+        if self.boundary == "neumann":
+            if start is None:
+                raise ValueError(
+                    "boundary='neumann' (BVP-2) needs the pursuer's start: reset(targets, start=(x, y))"
+                )
+            return self.workspace.check_points("start", np.asarray(start, dtype=float).reshape(2))
+        if start is not None:
+            raise ValueError("start is only used with boundary='neumann' (BVP-2); pass start=None")
+        return None
+
+    def reset(self, targets: np.ndarray, *, start: np.ndarray | None = None) -> PotentialField:
+        """Start the field at the harmonic solution for ``targets`` (``dV/dt = 0``)."""
+        self._targets = self._check_targets(targets)
+        self._start = self._check_start(start)
+        self.time = 0.0
+        self._last_dt = 0.0
+        self._reset()
+        return self
+
+    def step(self, dt: float, targets: np.ndarray) -> PotentialField:
+        """Advance the field by ``dt`` seconds with the targets at their new positions."""
+        if self._targets is None:
+            raise RuntimeError("call reset(targets) before step()")
+        dt = check_positive("dt", dt)
+        self._targets = self._check_targets(targets)
+        self._step(dt)
+        self.time += dt
+        self._last_dt = dt
+        return self
+
+    @abstractmethod
+    def _reset(self) -> None: ...
+
+    @abstractmethod
+    def _step(self, dt: float) -> None: ...
+
+    @abstractmethod
+    def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
+        """``U`` at row-major grid cells ``flat`` (0 on blocked and pinned cells)."""
+
+    @abstractmethod
+    def _u_grid(self) -> np.ndarray:
+        """``U`` on the whole grid, shape ``(ny, nx)``."""
+
+    # ---------------------------------------------------------------- targets
+
+    @property
+    def targets(self) -> np.ndarray:
+        """Current target disc centres ``(k, 2)``."""
+        if self._targets is None:
+            raise RuntimeError("call reset(targets) first")
+        return self._targets
+
+    def _sink(self, eligible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return disc_weights(self.workspace, self.targets, self.target_radius, eligible)
+
+    # ---------------------------------------------------------------- queries
+
+    @property
+    def u(self) -> np.ndarray:
+        """``U = C - V`` on the grid (float64, 0 on Gamma): the precise form of the field."""
+        out = self._u_grid()
+        out.setflags(write=False)
+        return out
+
+    @property
+    def potential(self) -> np.ndarray:
+        """``V`` on the grid, float64, ``[iy, ix]``; ``C`` on blocked cells."""
+        v = self.C - self._u_grid()
+        v[self.workspace.occupancy] = self.C
+        return v
+
+    def _sample(self, points: np.ndarray, previous: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``U`` and ``grad U`` at points: bilinear interpolation of cell-centred values and
+        central-difference gradients (ghost cells: 0 behind a Dirichlet wall, a mirror
+        behind a Neumann wall). Corners in blocked cells are left out of the interpolation.
+        """
+        ws = self.workspace
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        h = ws.cell_size
+        ny, nx = ws.shape
+        fx = p[:, 0] / h - 0.5
+        fy = p[:, 1] / h - 0.5
+        ix0 = np.clip(np.floor(fx).astype(np.intp), 0, nx - 2)
+        iy0 = np.clip(np.floor(fy).astype(np.intp), 0, ny - 2)
+        tx = np.clip(fx - ix0, 0.0, 1.0)
+        ty = np.clip(fy - iy0, 0.0, 1.0)
+        # corners (m, 4): (0,0), (0,1), (1,0), (1,1) as (dy, dx)
+        cy = iy0[:, None] + np.array([0, 0, 1, 1])
+        cx = ix0[:, None] + np.array([0, 1, 0, 1])
+        wgt = np.stack([(1 - ty) * (1 - tx), (1 - ty) * tx, ty * (1 - tx), ty * tx], axis=1)
+        # stencil (m, 4, 5): self, east, west, north, south
+        sy = np.clip(cy[..., None] + np.array([0, 0, 0, 1, -1]), 0, ny - 1)
+        sx = np.clip(cx[..., None] + np.array([0, 1, -1, 0, 0]), 0, nx - 1)
+        flat = sy * nx + sx
+        vals = self._u_at(flat.ravel(), previous).reshape(flat.shape)
+        blocked = ws.occupancy.ravel()[flat]
+        if self.boundary == "neumann":
+            vals = np.where(blocked, vals[..., :1], vals)
+        else:
+            vals = np.where(blocked, 0.0, vals)
+        gx = (vals[..., 1] - vals[..., 2]) / (2 * h)
+        gy = (vals[..., 3] - vals[..., 4]) / (2 * h)
+        wgt = np.where(blocked[..., 0], 0.0, wgt)
+        total = wgt.sum(axis=1, keepdims=True)
+        wgt = np.divide(wgt, total, out=np.zeros_like(wgt), where=total > 0)
+        u = np.sum(wgt * vals[..., 0], axis=1)
+        grad = np.stack([np.sum(wgt * gx, axis=1), np.sum(wgt * gy, axis=1)], axis=1)
+        return u, grad
+
+    def value(self, points: np.ndarray) -> np.ndarray:
+        """``V`` at continuous points ``(..., 2)`` (bilinear over free cell centres)."""
+        shape = np.shape(points)[:-1]
+        u, _ = self._sample(points)
+        return (self.C - u).reshape(shape)
+
+    def gradient(self, points: np.ndarray) -> np.ndarray:
+        """``grad V`` at continuous points, shape ``(..., 2)``, in potential units per metre."""
+        shape = np.shape(points)
+        _, g = self._sample(points)
+        return (-g).reshape(shape)
+
+    def time_derivative(self, points: np.ndarray) -> np.ndarray:
+        """The partial ``dV/dt`` at fixed points over the last step (eq. 15 at fixed ``x``).
+
+        ``(V(x, t) - V(x, t - dt)) / dt`` from the field's own time levels, evaluated at the
+        *same* point ``x`` at both times: the partial derivative that eq. 12 needs, not the
+        total derivative along a moving agent's path. Zero before the first step.
+        """
+        shape = np.shape(points)[:-1]
+        if self._last_dt == 0.0:
+            return np.zeros(shape)
+        u_now, _ = self._sample(points)
+        u_prev, _ = self._sample(points, previous=True)
+        return (-(u_now - u_prev) / self._last_dt).reshape(shape)
+
+    def reachable(self, points: np.ndarray) -> np.ndarray:
+        """True where a point lies in the free component of a target (a path exists).
+
+        The paper's harmonic planner reports an unsolvable problem; this is that report.
+        For BVP-2 the pursuer's start must share the component too.
+        """
+        ws = self.workspace
+        comp = ws.component_of(points)
+        target_comps = np.unique(ws.component_of(self.targets))
+        ok = np.isin(comp, target_comps) & (comp > 0)
+        if self._start is not None:
+            ok &= comp == ws.component_of(self._start)
+        return ok

@@ -1,0 +1,259 @@
+"""Harmonic (Laplace) potential, re-solved each step for moving targets (eq. 36).
+
+Solved on the grid as ``A' U = b`` where ``A`` is the negative 5-point Laplacian with the
+walls (BVP-1) or the pinned start (BVP-2) built in, and the rows of the target-disc cells
+``S`` are replaced by the soft sink condition
+
+    (1 - w_i) (A U)_i + w_i kappa (U_i - C) = 0,        i in S, kappa = 4,
+
+which is Dirichlet ``U_i = C`` (``V = 0``) where ``w_i = 1`` and the Laplace equation where
+``w_i = 0``. ``A`` is factored once per map (BVP-2: per map and start). The rows that
+change each step form a rank-``|S|`` update, solved with Green's-function columns
+``G = A^{-1} P_S`` (Woodbury / capacitance matrix): with ``G_SS`` the ``S x S`` block of
+``G``,
+
+    (diag((1 - w) / w) + kappa G_SS) y = kappa C 1,     U = G y.
+
+``G_SS`` is symmetric positive definite, so the small system is solved by Cholesky. The
+columns come from a bounded LRU cache (:class:`~pursuit_env.fields.operators.ColumnCache`)
+shared by every field on the same map and boundary, so a slowly moving target costs a
+handful of new triangular solves per step and most steps none. Entries of ``G`` are
+non-negative sums without cancellation, so ``U`` keeps full relative precision far from
+the target.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..workspace import Workspace
+from .base import PotentialField, check_positive
+from .operators import (
+    Boundary,
+    ColumnCache,
+    FreeCells,
+    check_boundary,
+    disc_weights,
+    factorize,
+    laplacian,
+)
+
+__all__ = ["HarmonicField", "harmonic_direct", "operator_cache_info"]
+
+#: Stiffness of the soft sink rows; equal to the interior diagonal of ``A``.
+KAPPA = 4.0
+
+
+@dataclass
+class _Operator:
+    """A factored Laplacian on one map, with its column cache."""
+
+    A: sp.csc_matrix
+    cells: FreeCells
+    deg: np.ndarray
+    unknown: np.ndarray
+    cache: ColumnCache
+
+
+# Factorisations per workspace (weakly held, so they go with the map), then per
+# (boundary, pinned cell, screening): at most _MAX_OPERATORS per map (LRU).
+_OPERATORS: weakref.WeakKeyDictionary[Workspace, OrderedDict] = weakref.WeakKeyDictionary()
+_MAX_OPERATORS = 4
+#: Column-cache memory bound per factorised operator.
+COLUMN_CACHE_BYTES = 32 * 2**20
+
+
+def _unknown_mask(ws: Workspace, boundary: str, pinned_flat: int | None) -> np.ndarray:
+    unknown = ws.free.copy()
+    if pinned_flat is not None:
+        unknown.ravel()[pinned_flat] = False
+    if boundary == "neumann":
+        # A Neumann component with no Dirichlet cell makes A singular: only the component
+        # holding the pinned start carries unknowns; elsewhere U = 0 (no path, see reachable()).
+        comp = ws.components.ravel()[pinned_flat]
+        unknown &= ws.components == comp
+    return unknown
+
+
+def build_operator(
+    ws: Workspace, boundary: str, pinned_flat: int | None, screening: float
+) -> tuple[sp.csc_matrix, FreeCells, np.ndarray, np.ndarray]:
+    """``A`` (plus ``screening * I``) on the unknowns of ``ws``; see :func:`laplacian`."""
+    unknown = _unknown_mask(ws, boundary, pinned_flat)
+    pinned = ws.free & ~unknown  # pinned start and, for BVP-2, the other components
+    A, cells, deg = laplacian(ws.free, boundary, pinned)  # type: ignore[arg-type]
+    if screening:
+        A = (A + screening * sp.identity(cells.n, format="csc")).tocsc()
+    return A, cells, deg, unknown
+
+
+def _operator(ws: Workspace, boundary: str, pinned_flat: int | None, screening: float) -> _Operator:
+    per_map = _OPERATORS.setdefault(ws, OrderedDict())
+    key = (boundary, pinned_flat, screening)
+    op = per_map.get(key)
+    if op is None:
+        A, cells, deg, unknown = build_operator(ws, boundary, pinned_flat, screening)
+        op = _Operator(A, cells, deg, unknown, ColumnCache(factorize(A), COLUMN_CACHE_BYTES))
+        per_map[key] = op
+        while len(per_map) > _MAX_OPERATORS:
+            per_map.popitem(last=False)
+    else:
+        per_map.move_to_end(key)
+    return op
+
+
+def operator_cache_info() -> dict[str, int]:
+    """Factorised operators held, and the bytes of their column caches."""
+    ops = [op for per_map in list(_OPERATORS.values()) for op in per_map.values()]
+    return {
+        "operators": len(ops),
+        "column_cache_bytes": sum(op.cache.nbytes for op in ops),
+        "columns_solved": sum(op.cache.misses for op in ops),
+        "columns_reused": sum(op.cache.hits for op in ops),
+    }
+
+
+def _screening(ws: Workspace, screening_length: float | None) -> float:
+    if screening_length is None:
+        return 0.0
+    ell = check_positive("screening_length", screening_length)
+    return (ws.cell_size / ell) ** 2
+
+
+class HarmonicField(PotentialField):
+    """Quasi-stationary harmonic potential: ``lap V = 0`` re-solved at every step (eq. 36).
+
+    Parameters
+    ----------
+    workspace, boundary, C, target_radius
+        See :class:`~pursuit_env.fields.base.PotentialField`.
+    screening_length : float, optional
+        If given (metres), solve the screened equation ``lap V = (V - C) / l**2`` instead
+        (in ``U``: ``lap U = U / l**2``): the influence of a target decays over about ``l``
+        instead of spreading over the whole free component. Used by evaders.
+
+    Examples
+    --------
+    >>> from pursuit_env.maps import make_map
+    >>> ws = make_map("corridor")
+    >>> f = HarmonicField(ws).reset([40.0, 8.0])
+    >>> bool(f.value([[40.0, 8.0]])[0] < 1e-9)
+    True
+    >>> f.gradient([[6.0, 8.0]])[0, 0] < 0   # V falls towards the target on the right
+    np.True_
+    """
+
+    def __init__(
+        self,
+        workspace: Workspace,
+        *,
+        boundary: Boundary = "dirichlet",
+        C: float = 1.0,
+        target_radius: float = 0.5,
+        screening_length: float | None = None,
+    ) -> None:
+        super().__init__(workspace, boundary=boundary, C=C, target_radius=target_radius)
+        self.screening = _screening(workspace, screening_length)
+        self._op: _Operator | None = None
+        self._state: tuple[np.ndarray, np.ndarray] | None = None  # (unknown ids, y)
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        if boundary == "dirichlet":
+            self._op = _operator(workspace, "dirichlet", None, self.screening)
+
+    @property
+    def operator(self) -> _Operator:
+        if self._op is None:
+            raise RuntimeError("call reset() first")
+        return self._op
+
+    def _reset(self) -> None:
+        if self.boundary == "neumann":
+            iy, ix = self.workspace.cell_of(self._start)
+            self._op = _operator(
+                self.workspace, "neumann", int(iy * self.workspace.shape[1] + ix), self.screening
+            )
+        self._state = self._solve()
+        self._prev = self._state
+
+    def _step(self, dt: float) -> None:
+        self._prev = self._state
+        self._state = self._solve()
+
+    def _solve(self) -> tuple[np.ndarray, np.ndarray]:
+        op = self.operator
+        flat, w = self._sink(op.unknown)
+        ids = op.cells.index.ravel()[flat]
+        if ids.size == 0:  # every target outside the unknowns (BVP-2, other component)
+            return ids, np.zeros(0)
+        slots = op.cache.slots(ids)
+        g_ss = op.cache.block[slots[:, None], ids[None, :]]
+        g_ss = 0.5 * (g_ss + g_ss.T)
+        lhs = KAPPA * g_ss
+        lhs[np.diag_indices_from(lhs)] += (1.0 - w) / w
+        y = sla.solve(lhs, np.full(ids.size, KAPPA * self.C), assume_a="pos")
+        return ids, y
+
+    def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
+        op = self.operator
+        ids, y = self._prev if previous else self._state
+        out = np.zeros(np.size(flat))
+        idx = op.cells.index.ravel()[flat]
+        ok = idx >= 0
+        if ids.size and ok.any():
+            slots = op.cache.slots(ids)
+            out[ok] = y @ op.cache.block[slots[:, None], idx[ok][None, :]]
+        return out
+
+    def _u_grid(self) -> np.ndarray:
+        op = self.operator
+        ids, y = self._state
+        out = np.zeros(self.workspace.occupancy.size)
+        if ids.size:
+            out[op.cells.flat] = y @ op.cache.block[op.cache.slots(ids)]
+        return out.reshape(self.workspace.shape)
+
+
+def harmonic_direct(
+    workspace: Workspace,
+    targets: np.ndarray,
+    *,
+    boundary: Boundary = "dirichlet",
+    C: float = 1.0,
+    target_radius: float = 0.5,
+    start: np.ndarray | None = None,
+    screening_length: float | None = None,
+) -> np.ndarray:
+    """``U = C - V`` of :class:`HarmonicField`, the naive way: assemble ``A'`` and solve.
+
+    Rebuilds the whole matrix with the sink rows and calls ``scipy.sparse.linalg.spsolve``:
+    the reference for tests and the baseline of ``scripts/bench_speed.py``.
+    """
+    boundary = check_boundary(boundary)
+    pinned_flat = None
+    if boundary == "neumann":
+        if start is None:
+            raise ValueError("boundary='neumann' needs start")
+        iy, ix = workspace.cell_of(np.asarray(start, dtype=float))
+        pinned_flat = int(iy * workspace.shape[1] + ix)
+    A, cells, _, unknown = build_operator(
+        workspace, boundary, pinned_flat, _screening(workspace, screening_length)
+    )
+    flat, w = disc_weights(
+        workspace, np.asarray(targets, float).reshape(-1, 2), target_radius, unknown
+    )
+    ids = cells.index.ravel()[flat]
+    scale = np.ones(cells.n)
+    scale[ids] = 1.0 - w
+    A2 = sp.diags(scale) @ A + sp.csc_matrix((w * KAPPA, (ids, ids)), shape=A.shape)
+    b = np.zeros(cells.n)
+    b[ids] = w * KAPPA * C
+    out = np.zeros(workspace.occupancy.size)
+    out[cells.flat] = spla.spsolve(sp.csc_matrix(A2), b)
+    return out.reshape(workspace.shape)

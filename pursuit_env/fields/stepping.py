@@ -1,0 +1,155 @@
+"""Explicit time stepping shared by the diffusion (eq. 38) and wave (eq. 3) fields.
+
+The state is ``U = C - V`` on the whole grid (float64, 0 on blocked and pinned cells),
+advanced with the 5-point stencil by array slicing. Boundary conditions are those of the
+harmonic field on the same map (its operator supplies the stencil weights), and the field
+starts from the harmonic solution. Disc cells take no part in the substep itself; after it, each
+target-disc cell relaxes its own sink row
+(the row of :mod:`~pursuit_env.fields.harmonic`) in one Jacobi sweep,
+
+    U_i <- U_i + R_i / kappa,   R_i = -(1 - w_i) (A U)_i - w_i kappa (U_i - C),
+
+which with Dirichlet walls reads ``U_i <- (1 - w_i) mean(neighbours) + w_i C``: exactly
+``C`` where ``w_i = 1``, a smooth blend on the rim. The fixed point of the stepping is
+therefore exactly the harmonic solution (a target at rest leaves the field at rest), and
+the update is non-expansive, so it adds no stability constraint. The targets take their
+new positions at the start of an env step and hold them over its substeps.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import abstractmethod
+
+import numpy as np
+
+from ..workspace import Workspace
+from .base import PotentialField, check_positive
+from .harmonic import KAPPA, HarmonicField
+from .operators import Boundary
+
+
+def neighbour_sum(U: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out[i] = sum of the four neighbours of U[i]`` on the interior (border left as is)."""
+    c = out[1:-1, 1:-1]
+    np.add(U[2:, 1:-1], U[:-2, 1:-1], out=c)
+    c += U[1:-1, 2:]
+    c += U[1:-1, :-2]
+    return out
+
+
+class TimeSteppedField(PotentialField):
+    """Base of the explicit fields: substep control, the state arrays, projection.
+
+    Subclasses define :attr:`stability_limit` (the largest stable substep in seconds at
+    ``cfl = 1``) and :meth:`_substep`.
+    """
+
+    def __init__(
+        self,
+        workspace: Workspace,
+        *,
+        boundary: Boundary = "dirichlet",
+        C: float = 1.0,
+        target_radius: float = 0.5,
+        cfl: float = 0.9,
+        substeps: int | None = None,
+    ) -> None:
+        super().__init__(workspace, boundary=boundary, C=C, target_radius=target_radius)
+        cfl = check_positive("cfl", cfl)
+        if cfl > 1.0:
+            raise ValueError(
+                f"cfl {cfl} is above the stability bound; allowed: 0 < cfl <= 1 "
+                f"(a fraction of the largest stable substep)"
+            )
+        self.cfl = cfl
+        if substeps is not None and (not isinstance(substeps, int | np.integer) or substeps < 1):
+            raise ValueError(f"substeps must be a positive integer or None, got {substeps!r}")
+        self.substeps = substeps
+        self._harmonic = HarmonicField(
+            workspace, boundary=boundary, C=C, target_radius=target_radius
+        )
+        self._U = np.zeros(workspace.shape)
+        self._U_prev_step = np.zeros(workspace.shape)
+        self._scratch = np.zeros(workspace.shape)
+
+    # ---------------------------------------------------------------- substeps
+
+    @property
+    @abstractmethod
+    def stability_limit(self) -> float:
+        """Largest stable substep in seconds (the bound itself, ``cfl = 1``)."""
+
+    @property
+    def max_substep(self) -> float:
+        """Largest substep used: ``cfl * stability_limit`` seconds."""
+        return self.cfl * self.stability_limit
+
+    def substeps_for(self, dt: float) -> int:
+        """Number of substeps an env step of ``dt`` seconds takes.
+
+        Raises
+        ------
+        ValueError
+            With ``substeps`` fixed by the user, when ``dt / substeps`` breaks the bound.
+        """
+        if self.substeps is not None:
+            tau = dt / self.substeps
+            if tau > self.stability_limit * (1 + 1e-12):
+                raise ValueError(
+                    f"{type(self).__name__}: substep dt/substeps = {tau:.4g} s exceeds the "
+                    f"stability bound {self.stability_limit:.4g} s; allowed: substeps >= "
+                    f"{math.ceil(dt / self.stability_limit)} for dt = {dt}, or substeps=None"
+                )
+            return self.substeps
+        return max(1, math.ceil(dt / self.max_substep - 1e-9))
+
+    # ---------------------------------------------------------------- lifecycle
+
+    def _reset(self) -> None:
+        self._harmonic.reset(self.targets, start=self._start)
+        op = self._harmonic.operator
+        self._unknown = op.unknown
+        self._deg = op.deg
+        self._U[...] = self._harmonic.u
+        self._U_prev_step[...] = self._U
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        """Subclass hook after ``U`` is set to the harmonic solution."""
+
+    def _step(self, dt: float) -> None:
+        n = self.substeps_for(dt)
+        tau = dt / n
+        flat, w = self._sink(self._unknown)
+        nx = self.workspace.shape[1]
+        nbrs = flat[:, None] + np.array([1, -1, nx, -nx])
+        deg = self._deg.ravel()[flat]
+        self._U_prev_step[...] = self._U
+        for _ in range(n):
+            u = self._U.ravel()[flat]  # disc cells keep their values through the substep
+            self._substep(tau)  # may swap buffers: take the view after it
+            Uf = self._U.ravel()
+            Uf[flat] = u
+            minus_Au = Uf[nbrs].sum(axis=1) - deg * u
+            Uf[flat] = u + ((1.0 - w) * minus_Au - w * KAPPA * (u - self.C)) / KAPPA
+
+    @abstractmethod
+    def _substep(self, tau: float) -> None:
+        """Advance ``self._U`` by ``tau`` seconds (blocked and pinned cells left at 0)."""
+
+    def _apply_stencil(self, U: np.ndarray) -> np.ndarray:
+        """``-A U`` on the grid (grid units; 0 off the unknowns), in a scratch array."""
+        out = neighbour_sum(U, self._scratch)
+        out -= self._deg * U
+        out[~self._unknown] = 0.0
+        return out
+
+    # ---------------------------------------------------------------- queries
+
+    def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
+        src = self._U_prev_step if previous else self._U
+        return src.ravel()[flat]
+
+    def _u_grid(self) -> np.ndarray:
+        return self._U.copy()

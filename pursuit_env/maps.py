@@ -1,0 +1,263 @@
+"""Named workspace presets and map loaders.
+
+``make_map(name, seed=None, **options)`` builds a :class:`~pursuit_env.workspace.Workspace`.
+Presets (sizes in metres; every preset's free space is one connected component):
+
+============  ============  =========  =========================================================
+name          size          grid       what it is
+============  ============  =========  =========================================================
+open          20 x 20       80 x 80    an empty room
+corridor      48 x 16       192 x 64   two halls joined by a 24 m long, 4 m wide corridor
+                                       (the setting of the paper's Figs. 11-13)
+cluttered     32 x 32       128 x 128  seeded random rectangles and discs, free space connected
+rooms         32 x 32       128 x 128  four rooms with doorways
+maze          32 x 32       128 x 128  a seeded perfect maze with 3 m corridors
+============  ============  =========  =========================================================
+
+Loaders: ``ascii:<text>`` is not a name; use :func:`from_ascii`, :func:`from_array`,
+:func:`from_image` (PNG), or :func:`load` for a ``.npy``/``.png``/``.txt`` file.
+
+Precision note: with Dirichlet walls, ``U = C - V`` decays like ``exp(-pi L / w)`` along a
+corridor of length ``L`` and width ``w``; float64 holds it while ``L / w`` stays below about
+200. The presets keep their geodesic ``L / w`` far below that (the maze's longest corridor
+path is about 40 widths).
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from .workspace import Circle, Rectangle, Shape, Workspace
+
+__all__ = ["PRESETS", "from_array", "from_ascii", "from_image", "load", "make_map"]
+
+from_array = Workspace.from_array
+from_ascii = Workspace.from_ascii
+from_image = Workspace.from_image
+
+
+def _require_connected(ws: Workspace, what: str) -> Workspace:
+    if ws.n_components != 1:
+        raise ValueError(
+            f"{what}: free space splits into {ws.n_components} components at cell_size "
+            f"{ws.cell_size} m (a passage closes when rasterised); use a smaller cell_size"
+        )
+    return ws
+
+
+def open_room(*, width: float = 20.0, height: float = 20.0, cell_size: float = 0.25) -> Workspace:
+    """An empty rectangular room (only the outer wall)."""
+    return Workspace(width, height, cell_size, name="open")
+
+
+def corridor(
+    *,
+    length: float = 24.0,
+    corridor_width: float = 4.0,
+    hall: float = 12.0,
+    height: float = 16.0,
+    cell_size: float = 0.25,
+) -> Workspace:
+    """Two halls, each ``hall`` m long, joined by a horizontal corridor through a block.
+
+    The corridor runs along x at mid-height, ``length`` m long and ``corridor_width`` m wide.
+    """
+    if corridor_width >= height:
+        raise ValueError(f"corridor_width {corridor_width} must be less than height {height}")
+    width = length + 2 * hall
+    y_lo = 0.5 * (height - corridor_width)
+    y_hi = y_lo + corridor_width
+    shapes = (
+        Rectangle(hall, 0.0, hall + length, y_lo),
+        Rectangle(hall, y_hi, hall + length, height),
+    )
+    ws = Workspace(width, height, cell_size, shapes, name="corridor")
+    return _require_connected(ws, "corridor")
+
+
+def cluttered(
+    seed: int | None = None,
+    *,
+    size: float = 32.0,
+    cell_size: float = 0.25,
+    n_obstacles: int = 18,
+    min_size: float = 1.0,
+    max_size: float = 4.0,
+) -> Workspace:
+    """Seeded random clutter: axis-aligned blocks and discs, free space kept connected.
+
+    Shapes are drawn one at a time; a shape that would split free space, or that would
+    leave less than half the room free, is dropped and another drawn, so the map holds
+    exactly ``n_obstacles`` shapes (or raises if that cannot be reached).
+    """
+    if n_obstacles < 0:
+        raise ValueError(f"n_obstacles must be >= 0, got {n_obstacles}")
+    if not 0 < min_size <= max_size:
+        raise ValueError(f"need 0 < min_size <= max_size, got {min_size}, {max_size}")
+    rng = np.random.default_rng(0 if seed is None else seed)
+    shapes: list[Shape] = []
+    base = Workspace(size, size, cell_size, name="cluttered")
+    occ = base.occupancy.copy()
+    xe = ye = np.arange(base.shape[1] + 1) * cell_size
+    from scipy import ndimage
+
+    attempts = 0
+    while len(shapes) < n_obstacles:
+        attempts += 1
+        if attempts > 50 * max(n_obstacles, 1):
+            raise ValueError(
+                f"could not place {n_obstacles} obstacles of size {min_size}-{max_size} m "
+                f"in a {size} m room while keeping free space connected"
+            )
+        w, hgt = rng.uniform(min_size, max_size, size=2)
+        x, y = rng.uniform(1.0, size - 1.0, size=2)
+        if rng.random() < 0.6:
+            s: Shape = Rectangle(x - w / 2, y - hgt / 2, x + w / 2, y + hgt / 2)
+        else:
+            s = Circle(x, y, w / 2)
+        trial = occ | s.cell_mask(xe, ye)
+        _, n = ndimage.label(~trial)
+        if n != 1 or trial.mean() > 0.5:
+            continue
+        shapes.append(s)
+        occ = trial
+    ws = Workspace(size, size, cell_size, tuple(shapes), name="cluttered")
+    return _require_connected(ws, "cluttered")
+
+
+def rooms(
+    *, size: float = 32.0, cell_size: float = 0.25, door: float = 3.0, wall: float = 0.5
+) -> Workspace:
+    """Four rooms separated by a cross of walls, with a doorway in each wall arm."""
+    c = size / 2
+    hw = wall / 2
+    d0 = size / 4 - door / 2
+    d1 = size / 4 + door / 2
+    shapes = (
+        # vertical wall x = c, doorways centred at y = size/4 and 3 size/4
+        Rectangle(c - hw, 0.0, c + hw, d0),
+        Rectangle(c - hw, d1, c + hw, c + d0),
+        Rectangle(c - hw, c + d1, c + hw, size),
+        # horizontal wall y = c, doorways centred at x = size/4 and 3 size/4
+        Rectangle(0.0, c - hw, d0, c + hw),
+        Rectangle(d1, c - hw, c + d0, c + hw),
+        Rectangle(c + d1, c - hw, size, c + hw),
+    )
+    ws = Workspace(size, size, cell_size, shapes, name="rooms")
+    return _require_connected(ws, "rooms")
+
+
+def maze(
+    seed: int | None = None,
+    *,
+    size: float = 32.0,
+    cell_size: float = 0.25,
+    n_cells: int = 8,
+    wall: float = 1.0,
+) -> Workspace:
+    """A seeded perfect maze (depth-first backtracker) of ``n_cells x n_cells`` rooms.
+
+    Each maze cell is ``size / n_cells`` m wide; its walls are ``wall`` m thick, leaving
+    corridors ``size / n_cells - wall`` m wide (3 m by default).
+    """
+    if n_cells < 2:
+        raise ValueError(f"n_cells must be >= 2, got {n_cells}")
+    pitch = size / n_cells
+    if wall >= pitch:
+        raise ValueError(f"wall {wall} m must be thinner than the maze pitch {pitch} m")
+    rng = np.random.default_rng(0 if seed is None else seed)
+    # open_e[i, j]: passage from maze cell (i, j) to (i, j + 1); open_n likewise to (i + 1, j).
+    open_e = np.zeros((n_cells, n_cells), dtype=bool)
+    open_n = np.zeros((n_cells, n_cells), dtype=bool)
+    seen = np.zeros((n_cells, n_cells), dtype=bool)
+    stack = [(0, 0)]
+    seen[0, 0] = True
+    while stack:
+        i, j = stack[-1]
+        nbrs = [
+            (a, b)
+            for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1))
+            if 0 <= a < n_cells and 0 <= b < n_cells and not seen[a, b]
+        ]
+        if not nbrs:
+            stack.pop()
+            continue
+        a, b = nbrs[rng.integers(len(nbrs))]
+        if a != i:
+            open_n[min(a, i), j] = True
+        else:
+            open_e[i, min(b, j)] = True
+        seen[a, b] = True
+        stack.append((a, b))
+    hw = wall / 2
+    shapes: list[Shape] = []
+    for i in range(n_cells):
+        for j in range(n_cells):
+            x1, y1 = (j + 1) * pitch, (i + 1) * pitch
+            if j < n_cells - 1 and not open_e[i, j]:
+                shapes.append(Rectangle(x1 - hw, i * pitch, x1 + hw, y1 + hw))
+            if i < n_cells - 1 and not open_n[i, j]:
+                shapes.append(Rectangle(j * pitch, y1 - hw, x1 + hw, y1 + hw))
+    ws = Workspace(size, size, cell_size, tuple(shapes), name="maze")
+    return _require_connected(ws, "maze")
+
+
+PRESETS: dict[str, Callable[..., Workspace]] = {
+    "open": open_room,
+    "corridor": corridor,
+    "cluttered": cluttered,
+    "rooms": rooms,
+    "maze": maze,
+}
+_SEEDED = {"cluttered", "maze"}
+
+
+def make_map(name: str, seed: int | None = None, **options: float) -> Workspace:
+    """Build a preset workspace by name.
+
+    Parameters
+    ----------
+    name : {"open", "corridor", "cluttered", "rooms", "maze"}
+        The preset.
+    seed : int, optional
+        Seed of the random layout (``cluttered`` and ``maze``; the default is seed 0).
+        Other presets are deterministic and reject a seed.
+    **options
+        The preset's keyword options (see each builder), e.g. ``cell_size``.
+
+    Raises
+    ------
+    ValueError
+        An unknown name, or a bad option value.
+    TypeError
+        An option the preset does not take.
+    """
+    if name not in PRESETS:
+        raise ValueError(f"unknown map {name!r}; allowed: {sorted(PRESETS)}")
+    builder = PRESETS[name]
+    allowed = [p for p in inspect.signature(builder).parameters if p != "seed"]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise TypeError(f"map {name!r} got unknown option(s) {unknown}; allowed: {allowed}")
+    if name in _SEEDED:
+        return builder(seed, **options)
+    if seed is not None:
+        raise ValueError(f"map {name!r} is deterministic and takes no seed (got seed={seed})")
+    return builder(**options)
+
+
+def load(path: str | Path, cell_size: float = 1.0) -> Workspace:
+    """Load a map file: ``.npy`` (bool array, row 0 at y = 0), ``.png`` or ASCII ``.txt``."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        return from_array(np.load(path), cell_size, name=path.stem)
+    if suffix == ".png":
+        return from_image(str(path), cell_size, name=path.stem)
+    if suffix == ".txt":
+        return from_ascii(path.read_text(), cell_size, name=path.stem)
+    raise ValueError(f"unknown map file type {suffix!r}; allowed: .npy, .png, .txt")

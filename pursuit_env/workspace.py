@@ -1,0 +1,459 @@
+"""The cluttered workspace: a W x H rectangle in metres, static obstacles, and its grid.
+
+The paper's admissible set Omega is the rectangle minus the obstacles O; Gamma is the
+boundary of O together with the outer wall. This module rasterises the obstacle shapes
+*conservatively* onto an occupancy grid: a cell is blocked when any part of its interior
+touches an obstacle, and the outer ring of cells is the wall. The free cells of that grid
+are the workspace every other module works in: agents move inside them, the PDE fields
+live on them, and :meth:`Workspace.is_free` is the point-wise test of membership. Because
+the rasterisation is conservative, a point of a free cell is also geometrically clear of
+every obstacle shape.
+
+Axes: ``occupancy[iy, ix]``, row = y and column = x, origin at the bottom-left. Cell
+``(iy, ix)`` covers ``[ix h, (ix + 1) h) x [iy h, (iy + 1) h)`` with ``h = cell_size``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy import ndimage
+
+__all__ = [
+    "Circle",
+    "MAX_CELLS",
+    "Polygon",
+    "Rectangle",
+    "Shape",
+    "Workspace",
+]
+
+#: Largest grid a Workspace accepts (about 4 million cells, 2048 x 2048). A larger
+#: request fails at once instead of exhausting memory in the field solvers.
+MAX_CELLS = 2048 * 2048
+
+# Clipped motion stops this fraction of a cell short of a blocked face, so that a
+# clipped point is never on the face itself (where floor() would put it inside).
+_WALL_MARGIN = 1e-6
+
+
+def _finite_positive(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------- shapes
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    """Axis-aligned rectangle ``[x0, x1] x [y0, y1]`` in metres."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+    def __post_init__(self) -> None:
+        vals = (self.x0, self.y0, self.x1, self.y1)
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"Rectangle corners must be finite, got {vals}")
+        if not (self.x1 > self.x0 and self.y1 > self.y0):
+            raise ValueError(f"Rectangle needs x1 > x0 and y1 > y0, got {vals}")
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Points strictly inside the rectangle (shape ``(N,)`` bool)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        return (p[:, 0] > self.x0) & (p[:, 0] < self.x1) & (p[:, 1] > self.y0) & (p[:, 1] < self.y1)
+
+    def cell_mask(self, xe: np.ndarray, ye: np.ndarray) -> np.ndarray:
+        """Cells whose open square meets the open rectangle (grid edges ``xe``, ``ye``)."""
+        cx = (xe[1:] > self.x0) & (xe[:-1] < self.x1)
+        cy = (ye[1:] > self.y0) & (ye[:-1] < self.y1)
+        return cy[:, None] & cx[None, :]
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Disc of radius ``r`` centred at ``(cx, cy)`` in metres."""
+
+    cx: float
+    cy: float
+    r: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cx) and math.isfinite(self.cy)):
+            raise ValueError(f"Circle centre must be finite, got {(self.cx, self.cy)}")
+        _finite_positive("Circle radius", self.r)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Points strictly inside the disc (shape ``(N,)`` bool)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        return (p[:, 0] - self.cx) ** 2 + (p[:, 1] - self.cy) ** 2 < self.r**2
+
+    def cell_mask(self, xe: np.ndarray, ye: np.ndarray) -> np.ndarray:
+        """Cells whose square comes nearer than ``r`` to the centre."""
+        # Distance from the centre to each cell square, per axis.
+        dx = np.maximum(np.maximum(xe[:-1] - self.cx, self.cx - xe[1:]), 0.0)
+        dy = np.maximum(np.maximum(ye[:-1] - self.cy, self.cy - ye[1:]), 0.0)
+        return dy[:, None] ** 2 + dx[None, :] ** 2 < self.r**2
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """Simple polygon given by its vertices ``((x, y), ...)`` in metres (either winding)."""
+
+    vertices: tuple[tuple[float, float], ...]
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.vertices, dtype=float)
+        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+            raise ValueError(f"Polygon needs at least 3 (x, y) vertices, got shape {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError("Polygon vertices must be finite")
+        object.__setattr__(self, "vertices", tuple(map(tuple, v.tolist())))
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Points inside the polygon by the even-odd rule (shape ``(N,)`` bool)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        v = np.asarray(self.vertices)
+        x, y = p[:, 0:1], p[:, 1:2]
+        x0, y0 = v[:, 0][None, :], v[:, 1][None, :]
+        x1, y1 = np.roll(v[:, 0], -1)[None, :], np.roll(v[:, 1], -1)[None, :]
+        straddle = (y0 > y) != (y1 > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        return np.count_nonzero(straddle & (x < xc), axis=1) % 2 == 1
+
+    def cell_mask(self, xe: np.ndarray, ye: np.ndarray) -> np.ndarray:
+        """Cells that contain part of the polygon: centre inside, or an edge crossing."""
+        h_x, h_y = xe[1] - xe[0], ye[1] - ye[0]
+        xc, yc = 0.5 * (xe[:-1] + xe[1:]), 0.5 * (ye[:-1] + ye[1:])
+        gx, gy = np.meshgrid(xc, yc)
+        mask = self.contains(np.column_stack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
+        v = np.asarray(self.vertices)
+        for a, b in zip(v, np.roll(v, -1, axis=0), strict=True):
+            # Cells met by the segment a-b: Liang-Barsky against every candidate cell.
+            ix0 = max(int(np.floor(min(a[0], b[0]) / h_x)) - 1, 0)
+            ix1 = min(int(np.floor(max(a[0], b[0]) / h_x)) + 2, len(xc))
+            iy0 = max(int(np.floor(min(a[1], b[1]) / h_y)) - 1, 0)
+            iy1 = min(int(np.floor(max(a[1], b[1]) / h_y)) + 2, len(yc))
+            if ix0 >= ix1 or iy0 >= iy1:
+                continue
+            lo_x, hi_x = xe[ix0:ix1][None, :], xe[ix0 + 1 : ix1 + 1][None, :]
+            lo_y, hi_y = ye[iy0:iy1][:, None], ye[iy0 + 1 : iy1 + 1][:, None]
+            t0 = np.zeros((iy1 - iy0, ix1 - ix0))
+            t1 = np.ones_like(t0)
+            for d, lo, hi, s in ((b[0] - a[0], lo_x, hi_x, a[0]), (b[1] - a[1], lo_y, hi_y, a[1])):
+                if d == 0.0:
+                    inside = (s > lo) & (s < hi)
+                    t1 = np.where(inside, t1, -1.0)
+                else:
+                    ta, tb = (lo - s) / d, (hi - s) / d
+                    t0 = np.maximum(t0, np.minimum(ta, tb))
+                    t1 = np.minimum(t1, np.maximum(ta, tb))
+            mask[iy0:iy1, ix0:ix1] |= t0 < t1
+        return mask
+
+
+Shape = Rectangle | Circle | Polygon
+
+
+# ------------------------------------------------------------------------ workspace
+
+
+@dataclass(frozen=True, eq=False)
+class Workspace:
+    """A rectangle ``width x height`` (metres) with static obstacles, on a grid.
+
+    Parameters
+    ----------
+    width, height : float
+        Size of the rectangle in metres; each must be a whole number of cells.
+    cell_size : float
+        Grid spacing ``h`` in metres.
+    obstacles : sequence of Rectangle, Circle or Polygon
+        Static clutter, rasterised conservatively (a cell touched by a shape is blocked).
+    blocked : (ny, nx) bool array, optional
+        Extra blocked cells (for maps given as pictures); OR-ed with the shapes.
+    name : str
+        A label for plots and error messages.
+
+    Attributes
+    ----------
+    occupancy : (ny, nx) bool ndarray, read-only
+        True = blocked. Indexed ``[iy, ix]``; the outer ring of cells is the wall.
+    """
+
+    width: float
+    height: float
+    cell_size: float
+    obstacles: tuple[Shape, ...] = ()
+    blocked: np.ndarray | None = field(default=None, repr=False)
+    name: str = "workspace"
+    occupancy: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        h = _finite_positive("cell_size", self.cell_size)
+        w = _finite_positive("width", self.width)
+        ht = _finite_positive("height", self.height)
+        nx, ny = round(w / h), round(ht / h)
+        for label, length, n in (("width", w, nx), ("height", ht, ny)):
+            if abs(n * h - length) > 1e-9 * max(length, 1.0):
+                raise ValueError(
+                    f"{label} {length} m is not a whole number of cells of size {h} m "
+                    f"({length / h:.6g} cells); choose sizes that divide evenly"
+                )
+        if nx < 3 or ny < 3:
+            raise ValueError(
+                f"grid of {ny} x {nx} cells is too small: need at least 3 x 3 (the outer "
+                f"ring is wall); use a smaller cell_size than {h}"
+            )
+        if nx * ny > MAX_CELLS:
+            raise ValueError(
+                f"grid of {ny} x {nx} = {nx * ny:,} cells exceeds the limit of {MAX_CELLS:,} "
+                f"cells; use a larger cell_size than {h}"
+            )
+        obstacles = tuple(self.obstacles)
+        for s in obstacles:
+            if not isinstance(s, Rectangle | Circle | Polygon):
+                raise TypeError(f"obstacles must be Rectangle, Circle or Polygon, got {s!r}")
+        occ = np.zeros((ny, nx), dtype=bool)
+        occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+        xe, ye = np.arange(nx + 1) * h, np.arange(ny + 1) * h
+        for s in obstacles:
+            occ |= s.cell_mask(xe, ye)
+        if self.blocked is not None:
+            extra = np.asarray(self.blocked)
+            if extra.shape != (ny, nx):
+                raise ValueError(f"blocked has shape {extra.shape}, expected {(ny, nx)}")
+            occ |= extra.astype(bool)
+        if occ.all():
+            raise ValueError(f"workspace {self.name!r} has no free cell")
+        occ.setflags(write=False)
+        object.__setattr__(self, "obstacles", obstacles)
+        object.__setattr__(self, "occupancy", occ)
+
+    # ---------------------------------------------------------------- constructors
+
+    @classmethod
+    def from_array(
+        cls, blocked: np.ndarray, cell_size: float = 1.0, name: str = "array"
+    ) -> Workspace:
+        """A workspace from a bool/0-1 array ``[iy, ix]`` (row 0 is y = 0, the bottom).
+
+        The outer ring of cells is always wall, whatever the array says there.
+        """
+        arr = np.asarray(blocked)
+        if arr.ndim != 2:
+            raise ValueError(f"blocked array must be 2-D, got shape {arr.shape}")
+        if arr.dtype != bool and not np.isin(arr, (0, 1)).all():
+            raise ValueError("blocked array must be bool or hold only 0 and 1")
+        ny, nx = arr.shape
+        return cls(nx * cell_size, ny * cell_size, cell_size, blocked=arr.astype(bool), name=name)
+
+    @classmethod
+    def from_ascii(cls, text: str, cell_size: float = 1.0, name: str = "ascii") -> Workspace:
+        """A workspace from ASCII art: ``#`` blocked, ``.`` free, the top line at the top."""
+        lines = [ln.strip() for ln in text.strip("\n").splitlines() if ln.strip()]
+        if not lines:
+            raise ValueError("ASCII map is empty")
+        widths = {len(ln) for ln in lines}
+        if len(widths) != 1:
+            raise ValueError(f"ASCII map rows differ in length: {sorted(widths)}")
+        bad = set("".join(lines)) - {"#", "."}
+        if bad:
+            raise ValueError(f"ASCII map may hold only '#' and '.', found {sorted(bad)}")
+        rows = np.array([[c == "#" for c in ln] for ln in lines], dtype=bool)
+        return cls.from_array(rows[::-1], cell_size, name)
+
+    @classmethod
+    def from_image(
+        cls, path: str, cell_size: float = 1.0, threshold: float = 0.5, name: str | None = None
+    ) -> Workspace:
+        """A workspace from a picture: dark pixels (< ``threshold`` of white) are blocked.
+
+        One pixel is one cell; the top row of the picture is the top of the map.
+        Needs Pillow (``pip install pursuit-env[viz]``).
+        """
+        try:
+            from PIL import Image
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError(
+                "reading PNG maps needs Pillow: pip install 'pursuit-env[viz]'"
+            ) from exc
+        with Image.open(path) as im:
+            grey = np.asarray(im.convert("L"), dtype=float) / 255.0
+        return cls.from_array(grey[::-1] < threshold, cell_size, name or str(path))
+
+    # ---------------------------------------------------------------- geometry
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape ``(ny, nx)``."""
+        return self.occupancy.shape
+
+    @cached_property
+    def free(self) -> np.ndarray:
+        """``~occupancy``, read-only."""
+        out = ~self.occupancy
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """1-D arrays of the x and y coordinates of the cell centres."""
+        ny, nx = self.shape
+        h = self.cell_size
+        return (np.arange(nx) + 0.5) * h, (np.arange(ny) + 0.5) * h
+
+    def _as_points(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, dtype=float)
+        if p.shape[-1:] != (2,):
+            raise ValueError(
+                f"points must have a last axis of length 2 (x, y), got shape {p.shape}"
+            )
+        return p
+
+    def cell_of(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Grid cell of each point: the tuple ``(iy, ix)``, usable as ``occupancy[idx]``.
+
+        Points outside the rectangle map to the nearest border (wall) cell.
+        """
+        p = self._as_points(points)
+        ny, nx = self.shape
+        with np.errstate(invalid="ignore"):
+            ix = np.clip(np.floor(p[..., 0] / self.cell_size), 0, nx - 1).astype(np.intp)
+            iy = np.clip(np.floor(p[..., 1] / self.cell_size), 0, ny - 1).astype(np.intp)
+        return iy, ix
+
+    def is_free(self, points: np.ndarray) -> np.ndarray:
+        """True where a point lies in free space (inside the rectangle, in a free cell).
+
+        Vectorised over any leading shape; non-finite points are not free.
+        """
+        p = self._as_points(points)
+        inside = (
+            np.isfinite(p).all(axis=-1)
+            & (p[..., 0] >= 0.0)
+            & (p[..., 0] < self.width)
+            & (p[..., 1] >= 0.0)
+            & (p[..., 1] < self.height)
+        )
+        return inside & ~self.occupancy[self.cell_of(p)]
+
+    def clip_motion(self, start: np.ndarray, displacement: np.ndarray) -> np.ndarray:
+        """End points of moves ``start -> start + displacement`` that never enter clutter.
+
+        A move is split into sub-moves shorter than half a cell per axis; each sub-move
+        goes along x, then along y, and an axis step that would enter a blocked cell stops
+        just short of the blocked face. The blocked component is dropped and the other kept,
+        so agents slide along walls. Diagonal gaps between corner-touching blocked cells are
+        closed (free space is 4-connected, as in the fields' 5-point stencil).
+
+        Parameters
+        ----------
+        start : (..., 2) array
+            Free start points.
+        displacement : (..., 2) array
+            Desired displacement in metres, finite.
+        """
+        p = self._as_points(start).copy().reshape(-1, 2)
+        d = self._as_points(displacement).reshape(-1, 2)
+        if d.shape != p.shape:
+            raise ValueError(f"start {p.shape} and displacement {d.shape} differ in shape")
+        if not np.isfinite(d).all():
+            raise ValueError("displacement must be finite")
+        if not self.is_free(p).all():
+            raise ValueError("clip_motion needs start points in free space")
+        h = self.cell_size
+        n_sub = max(1, int(np.ceil(np.abs(d).max(initial=0.0) / (0.5 * h))))
+        step = d / n_sub
+        occ = self.occupancy
+        margin = _WALL_MARGIN * h
+        for _ in range(n_sub):
+            for axis in (0, 1):
+                iy, ix = self.cell_of(p)
+                cur = (iy, ix)[1 - axis]
+                q = p[:, axis] + step[:, axis]
+                nxt = np.floor(q / h).astype(np.intp)
+                n_axis = occ.shape[1 - axis]
+                nxt_c = np.clip(nxt, 0, n_axis - 1)
+                blocked = occ[iy, nxt_c] if axis == 0 else occ[nxt_c, ix]
+                blocked |= (nxt < 0) | (nxt >= n_axis)
+                moved_up = nxt > cur
+                moved_down = nxt < cur
+                hit = blocked & (moved_up | moved_down)
+                q = np.where(hit & moved_up, (cur + 1) * h - margin, q)
+                q = np.where(hit & moved_down, cur * h + margin, q)
+                p[:, axis] = q
+        return p.reshape(np.shape(start))
+
+    # ---------------------------------------------------------------- topology
+
+    @cached_property
+    def components(self) -> np.ndarray:
+        """Labels of the 4-connected components of free space (0 = blocked), read-only."""
+        labels, _ = ndimage.label(self.free)
+        labels.setflags(write=False)
+        return labels
+
+    @cached_property
+    def n_components(self) -> int:
+        """Number of connected components of free space."""
+        return int(self.components.max())
+
+    def component_of(self, points: np.ndarray) -> np.ndarray:
+        """Free-space component label of each point (0 where the point is not free)."""
+        p = self._as_points(points)
+        return np.where(self.is_free(p), self.components[self.cell_of(p)], 0)
+
+    def random_free_points(
+        self, rng: np.random.Generator, n: int, component: int | None = None
+    ) -> np.ndarray:
+        """``n`` points drawn uniformly over free cells (of one component if given)."""
+        mask = self.free if component is None else self.components == component
+        iy, ix = np.nonzero(mask)
+        if iy.size == 0:
+            raise ValueError(f"no free cell in component {component}")
+        pick = rng.integers(0, iy.size, size=n)
+        # Stay a margin inside the chosen cell, so the point is unambiguously in it.
+        u = rng.uniform(0.05, 0.95, size=(n, 2))
+        return np.column_stack([(ix[pick] + u[:, 0]), (iy[pick] + u[:, 1])]) * self.cell_size
+
+    def check_points(self, name: str, points: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Validate points as free positions; return them as a float array ``(..., 2)``.
+
+        Raises
+        ------
+        ValueError
+            Naming ``name`` and the first offending point, when a point is non-finite,
+            outside the rectangle or inside clutter.
+        """
+        p = self._as_points(points)
+        ok = self.is_free(p)
+        if not ok.all():
+            bad = p.reshape(-1, 2)[~ok.reshape(-1)][0]
+            where = (
+                "outside the workspace"
+                if not (0 <= bad[0] < self.width and 0 <= bad[1] < self.height)
+                else "inside clutter"
+            )
+            raise ValueError(
+                f"{name} {tuple(map(float, bad))} is {where}; allowed: free points of the "
+                f"{self.width} x {self.height} m workspace {self.name!r}"
+            )
+        return p
+
+    def __repr__(self) -> str:
+        ny, nx = self.shape
+        return (
+            f"Workspace({self.name!r}, {self.width} x {self.height} m, cell {self.cell_size} m, "
+            f"grid {ny} x {nx}, {len(self.obstacles)} shapes, {self.n_components} free components)"
+        )
