@@ -8,7 +8,8 @@ walls (BVP-1) or the pinned start (BVP-2) built in, and the rows of the target-d
 
 which is Dirichlet ``U_i = C`` (``V = 0``) where ``w_i = 1`` and the Laplace equation where
 ``w_i = 0``. ``A`` is factored once per map (BVP-2: per map and start). The rows that
-change each step form a rank-``|S|`` update, solved with Green's-function columns
+change each step (the disc's rim; its core follows, see :func:`rim_of_disc`) form a
+rank-``|S|`` update, solved with Green's-function columns
 ``G = A^{-1} P_S`` (Woodbury / capacitance matrix): with ``G_SS`` the ``S x S`` block of
 ``G``,
 
@@ -127,6 +128,18 @@ def _screening(ws: Workspace, screening_length: float | None) -> float:
     return (ws.cell_size / ell) ** 2
 
 
+def rim_of_disc(flat: np.ndarray, w: np.ndarray, nx: int) -> tuple[np.ndarray, np.ndarray]:
+    """Drop the disc's core: full-weight cells whose four neighbours are full-weight too.
+
+    A core cell's row is harmonic with every neighbour at ``U = C``, so it solves to ``C``
+    without a Dirichlet row of its own; only the rim enters the capacitance system.
+    """
+    full = flat[w >= 1.0]
+    nbrs = flat[:, None] + np.array([1, -1, nx, -nx])
+    core = (w >= 1.0) & np.isin(nbrs, full).all(axis=1)
+    return flat[~core], w[~core]
+
+
 class HarmonicField(PotentialField):
     """Quasi-stationary harmonic potential: ``lap V = 0`` re-solved at every step (eq. 36).
 
@@ -188,7 +201,7 @@ class HarmonicField(PotentialField):
 
     def _solve(self) -> tuple[np.ndarray, np.ndarray]:
         op = self.operator
-        flat, w = self._sink(op.unknown)
+        flat, w = rim_of_disc(*self._sink(op.unknown), self.workspace.shape[1])
         ids = op.cells.index.ravel()[flat]
         if ids.size == 0:  # every target outside the unknowns (BVP-2, other component)
             return ids, np.zeros(0)

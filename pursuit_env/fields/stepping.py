@@ -116,7 +116,29 @@ class TimeSteppedField(PotentialField):
         self._reset_state()
 
     def _reset_state(self) -> None:
-        """Subclass hook after ``U`` is set to the harmonic solution."""
+        """Subclass hook after ``U`` is set (the field is at rest)."""
+
+    def set_state(self, u: np.ndarray) -> None:
+        """Replace ``U = C - V`` on the grid by ``u``, at rest (``dU/dt = 0``).
+
+        For experiments from custom initial conditions (e.g. a single eigenmode). Call after
+        :meth:`reset`; ``u`` must be finite, of the grid's shape, and 0 off the unknowns.
+        """
+        if self._targets is None:
+            raise RuntimeError("call reset(targets) before set_state()")
+        u = np.asarray(u, dtype=float)
+        if u.shape != self.workspace.shape:
+            raise ValueError(
+                f"u has shape {u.shape}, expected the grid shape {self.workspace.shape}"
+            )
+        if not np.isfinite(u).all():
+            raise ValueError("u must be finite")
+        if np.any(u[~self._unknown] != 0.0):
+            raise ValueError("u must be 0 on blocked and pinned cells")
+        self._U[...] = u
+        self._U_prev_step[...] = u
+        self._last_dt = 0.0
+        self._reset_state()
 
     def _step(self, dt: float) -> None:
         n = self.substeps_for(dt)

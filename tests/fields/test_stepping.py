@@ -1,0 +1,109 @@
+"""What the diffusion and wave fields share: rest, CFL enforcement, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pursuit_env.fields import DiffusionField, HarmonicField, WaveField
+from pursuit_env.maps import make_map
+
+FIELDS = [DiffusionField, WaveField]
+
+
+@pytest.mark.parametrize("cls", FIELDS)
+@pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
+def test_target_at_rest_leaves_the_harmonic_start_at_rest(cls, boundary):
+    """The harmonic solution is an exact fixed point of the stepping (soft rim included)."""
+    ws = make_map("cluttered")
+    t, s = ws.random_free_points(np.random.default_rng(7), 2)
+    kw = {"start": s} if boundary == "neumann" else {}
+    f = cls(ws, boundary=boundary).reset(t, **kw)
+    ref = HarmonicField(ws, boundary=boundary).reset(t, **kw).u
+    for _ in range(20):
+        f.step(0.05, t)
+    assert np.abs(f.u - ref).max() < 1e-12
+    assert (
+        np.abs(f.time_derivative(ws.random_free_points(np.random.default_rng(1), 5))).max() < 1e-10
+    )
+
+
+@pytest.mark.parametrize("cls", FIELDS)
+def test_substeps_respect_the_bound_with_margin(cls):
+    ws = make_map("open")
+    f = cls(ws)
+    for dt in (0.01, 0.05, 0.2, 1.0):
+        n = f.substeps_for(dt)
+        assert dt / n <= f.max_substep * (1 + 1e-12)
+        assert dt / n < f.stability_limit
+        assert n == 1 or dt / (n - 1) > f.max_substep
+
+
+def test_wave_cfl_bound_value():
+    ws = make_map("open", cell_size=0.25)
+    f = WaveField(ws, wave_speed=10.0)
+    assert f.stability_limit == pytest.approx(0.25 / (10.0 * math.sqrt(2)))
+    assert f.max_substep == pytest.approx(0.95 * f.stability_limit)
+    d = DiffusionField(ws, diffusivity=5.0)
+    assert d.stability_limit == pytest.approx(0.25 * 0.25**2 / 5.0)
+
+
+@pytest.mark.parametrize("cls", FIELDS)
+def test_forcing_an_unstable_step_raises(cls):
+    ws = make_map("open")
+    f = cls(ws, substeps=1).reset([5.0, 5.0])
+    dt = 2.0 * f.stability_limit
+    with pytest.raises(ValueError, match="exceeds the stability bound"):
+        f.step(dt, [5.0, 5.0])
+    f.step(0.99 * f.stability_limit, [5.0, 5.0])  # within the bound: fine
+
+
+@pytest.mark.parametrize("cls", FIELDS)
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"cfl": 1.01}, "cfl"),
+        ({"cfl": 0.0}, "cfl"),
+        ({"cfl": float("nan")}, "cfl"),
+        ({"substeps": 0}, "substeps"),
+        ({"substeps": 2.5}, "substeps"),
+    ],
+)
+def test_bad_stepping_parameters(cls, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        cls(make_map("open"), **kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"wave_speed": 0.0},
+        {"wave_speed": float("inf")},
+        {"damping": -0.1},
+        {"damping": float("nan")},
+    ],
+)
+def test_bad_wave_parameters(kwargs):
+    with pytest.raises(ValueError, match="wave_speed|damping"):
+        WaveField(make_map("open"), **kwargs)
+
+
+@pytest.mark.parametrize("cls", FIELDS)
+def test_set_state_validates(cls):
+    ws = make_map("open")
+    f = cls(ws)
+    with pytest.raises(RuntimeError):
+        f.set_state(np.zeros(ws.shape))
+    f.reset([5.0, 5.0])
+    with pytest.raises(ValueError, match="shape"):
+        f.set_state(np.zeros((3, 3)))
+    bad = np.zeros(ws.shape)
+    bad[0, 0] = 1.0
+    with pytest.raises(ValueError, match="blocked"):
+        f.set_state(bad)
+    bad[0, 0] = 0.0
+    bad[5, 5] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        f.set_state(bad)
