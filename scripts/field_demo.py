@@ -1,0 +1,106 @@
+"""Field demo: the harmonic potential of the corridor map and a descent path through it.
+
+Builds the ``corridor`` preset (two halls joined by a 24 m corridor), puts a target in the
+right hall, solves the harmonic potential (BVP-1, eq. 36), follows the speed-normalised
+descent (eq. 37, 39) from the left hall, prints what happened, and writes a PNG.
+
+Run:  python scripts/field_demo.py [--out field_demo.png] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from pursuit_env.fields import HarmonicField
+from pursuit_env.maps import make_map
+
+
+def descend(field: HarmonicField, start: np.ndarray, speed: float, dt: float, max_steps: int):
+    """Positions of a point moving at ``speed`` along -grad V until it reaches the target."""
+    ws = field.workspace
+    path = [np.asarray(start, float)]
+    target = field.targets[0]
+    for _ in range(max_steps):
+        p = path[-1][None]
+        g = -field.gradient(p)[0]
+        n = np.linalg.norm(g)
+        if n == 0.0 or np.linalg.norm(p[0] - target) < field.target_radius:
+            break
+        path.append(ws.clip_motion(p, (speed * dt / n) * g[None])[0])
+    return np.array(path)
+
+
+def plot(field: HarmonicField, path: np.ndarray, out: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ws = field.workspace
+    u = np.ma.masked_where(ws.occupancy, field.u)
+    extent = (0, ws.width, 0, ws.height)
+    fig, ax = plt.subplots(figsize=(10, 4), constrained_layout=True)
+    with np.errstate(divide="ignore"):
+        im = ax.imshow(
+            np.log10(u),
+            origin="lower",
+            extent=extent,
+            cmap="viridis",
+            vmin=np.floor(np.log10(u.min())),
+            vmax=0,
+        )
+    ax.imshow(
+        np.where(ws.occupancy, 1.0, np.nan),
+        origin="lower",
+        extent=extent,
+        cmap="Greys",
+        vmin=0,
+        vmax=1.2,
+    )
+    ax.plot(path[:, 0], path[:, 1], "w-", lw=2, label="descent path (eq. 37, 39)")
+    ax.plot(*path[0], "wo", ms=7, label="start")
+    ax.plot(*field.targets[0], "r*", ms=14, label="target (V = 0)")
+    fig.colorbar(im, ax=ax, label="log10 (C - V)")
+    ax.set(xlabel="x (m)", ylabel="y (m)", title="Harmonic potential, corridor map (BVP-1, C = 1)")
+    ax.legend(loc="upper center", fontsize=8, ncol=3)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", default="field_demo.png", help="PNG to write")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the start and target jitter")
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    ws = make_map("corridor")
+    target = np.array([42.0, 8.0]) + rng.uniform(-2, 2, 2)
+    start = np.array([5.0, 8.0]) + rng.uniform(-2, 2, 2)
+    field = HarmonicField(ws).reset(target)
+    path = descend(field, start, speed=1.0, dt=0.05, max_steps=4000)
+    reached = np.linalg.norm(path[-1] - target) < field.target_radius
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    u = field.u[ws.free]
+    print(f"map: {ws}")
+    print(f"target {np.round(target, 2)}, start {np.round(start, 2)}")
+    print(
+        f"C - V over free cells: min {u.min():.2e}, max {u.max():.3f} (float64 keeps the far field)"
+    )
+    print(
+        f"descent at 1 m/s: {'reached the target' if reached else 'did NOT reach the target'} "
+        f"after {len(path) - 1} steps ({(len(path) - 1) * 0.05:.1f} s, path {length:.1f} m, "
+        f"straight line {np.linalg.norm(target - start):.1f} m); "
+        f"every point free: {bool(ws.is_free(path).all())}"
+    )
+    plot(field, path, args.out)
+    print(f"wrote {args.out}")
+    return 0 if reached else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
