@@ -1,0 +1,175 @@
+"""The environment's configuration: one frozen dataclass, validated on construction."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from .workspace import Workspace
+
+__all__ = ["EnvConfig", "agent_ids"]
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+def agent_ids(n_pursuers: int, n_evaders: int) -> tuple[str, ...]:
+    """``("pursuer_0", ..., "evader_0", ...)``: pursuers first, then evaders."""
+    return tuple(f"pursuer_{i}" for i in range(n_pursuers)) + tuple(
+        f"evader_{i}" for i in range(n_evaders)
+    )
+
+
+def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    ok = math.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
+
+
+def _count(name: str, value: Any, lo: int = 1, hi: int = 64) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _speeds(name: str, value: Any, n: int) -> tuple[float, ...]:
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if len(value) != n:
+            raise ValueError(
+                f"{name} has {len(value)} entries; expected one number, or {n} (one per agent)"
+            )
+        return tuple(_positive(f"{name}[{i}]", v) for i, v in enumerate(value))
+    return (_positive(name, value),) * n
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Configuration of ``pursuit_evasion_v0``; every field is a keyword of ``parallel_env()``.
+
+    An unknown keyword raises ``TypeError`` naming it; a bad value raises ``ValueError``
+    naming the key and what is allowed. Speeds are stored per agent (pursuers first).
+    """
+
+    #: Preset name (see :mod:`pursuit_env.maps`) or a :class:`Workspace`.
+    map: str | Workspace = "cluttered"
+    #: Options of the preset, e.g. ``{"seed": 3, "cell_size": 0.5}``. The map is built once
+    #: per env, not per reset, so its factorisations are reused across episodes.
+    map_options: Mapping[str, Any] = field(default_factory=dict)
+    n_pursuers: int = 1
+    n_evaders: int = 1
+    #: Top speed in m/s: one number per team, or a sequence with one per agent.
+    pursuer_speed: float | Sequence[float] = 1.0
+    evader_speed: float | Sequence[float] = 1.0
+    #: Step length in seconds.
+    dt: float = 0.1
+    #: Steps before truncation.
+    max_cycles: int = 500
+    #: Capture distance in metres (closest approach within a step).
+    capture_radius: float = 0.5
+    #: ``None`` for seeded random starts, or a mapping agent id -> (x, y) for some or all.
+    starts: Mapping[str, Sequence[float]] | None = None
+    #: Smallest pursuer-evader distance of random starts, metres.
+    min_start_distance: float = 8.0
+    #: A captured evader terminates and leaves ``env.agents``; False keeps it playing
+    #: (the paper's lock experiments), with its capture time recorded.
+    terminate_on_capture: bool = True
+    #: Number of obstacle-range rays in an observation, evenly spaced from +x.
+    n_rays: int = 8
+    #: Range of the rays in metres (longer obstacles read as this range).
+    ray_range: float = 8.0
+    #: Evader reward per second alive (pursuers get minus the team total / n_pursuers).
+    reward_alive: float = 1.0
+    #: Evader penalty when captured.
+    capture_penalty: float = 10.0
+    #: Optional shaping: evader earns ``distance_shaping * (change in metres of its
+    #: distance to the nearest pursuer)`` per step; zero-sum like the rest.
+    distance_shaping: float = 0.0
+    render_mode: str | None = None
+
+    def __post_init__(self) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if not isinstance(self.map, str | Workspace):
+            raise ValueError(
+                f"map must be a preset name or a Workspace, got {type(self.map).__name__}"
+            )
+        if not isinstance(self.map_options, Mapping):
+            raise ValueError(f"map_options must be a dict, got {type(self.map_options).__name__}")
+        if isinstance(self.map, Workspace) and self.map_options:
+            raise ValueError(
+                "map_options apply to preset names only; the Workspace is already built"
+            )
+        set_("map_options", dict(self.map_options))
+        _count("n_pursuers", self.n_pursuers)
+        _count("n_evaders", self.n_evaders)
+        set_("pursuer_speed", _speeds("pursuer_speed", self.pursuer_speed, self.n_pursuers))
+        set_("evader_speed", _speeds("evader_speed", self.evader_speed, self.n_evaders))
+        set_("dt", _positive("dt", self.dt))
+        set_("max_cycles", _count("max_cycles", self.max_cycles, 1, 10**9))
+        set_("capture_radius", _positive("capture_radius", self.capture_radius))
+        set_(
+            "min_start_distance",
+            _positive("min_start_distance", self.min_start_distance, allow_zero=True),
+        )
+        if not isinstance(self.terminate_on_capture, bool):
+            raise ValueError(
+                f"terminate_on_capture must be a bool, got {self.terminate_on_capture!r}"
+            )
+        _count("n_rays", self.n_rays, 0, 360)
+        set_("ray_range", _positive("ray_range", self.ray_range))
+        set_("reward_alive", _positive("reward_alive", self.reward_alive, allow_zero=True))
+        set_("capture_penalty", _positive("capture_penalty", self.capture_penalty, allow_zero=True))
+        set_(
+            "distance_shaping",
+            _positive("distance_shaping", self.distance_shaping, allow_zero=True),
+        )
+        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}"
+            )
+        if self.starts is not None:
+            set_("starts", check_starts(self.starts, self.agent_ids))
+
+    @property
+    def agent_ids(self) -> tuple[str, ...]:
+        return agent_ids(self.n_pursuers, self.n_evaders)
+
+    @property
+    def speeds(self) -> tuple[float, ...]:
+        """Top speed of every agent, pursuers first."""
+        return tuple(self.pursuer_speed) + tuple(self.evader_speed)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_kwargs(cls, **cfg: Any) -> EnvConfig:
+        """Like ``EnvConfig(**cfg)`` but an unknown key is a TypeError listing the allowed."""
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(cfg) - set(allowed))
+        if unknown:
+            raise TypeError(f"unknown configuration key(s) {unknown}; allowed: {allowed}")
+        return cls(**cfg)
+
+
+def check_starts(starts: Any, ids: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """Validate a starts mapping (ids known, points finite pairs); returns a plain dict."""
+    if not isinstance(starts, Mapping):
+        raise ValueError(
+            f"starts must be a mapping agent id -> (x, y), got {type(starts).__name__}"
+        )
+    out = {}
+    for k, v in starts.items():
+        if k not in ids:
+            raise ValueError(f"starts names unknown agent {k!r}; agents: {list(ids)}")
+        try:
+            x, y = (float(c) for c in v)
+        except (TypeError, ValueError):
+            raise ValueError(f"starts[{k!r}] must be an (x, y) pair, got {v!r}") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"starts[{k!r}] must be finite, got {v!r}")
+        out[k] = (x, y)
+    return out

@@ -1,0 +1,291 @@
+"""PettingZoo ``ParallelEnv`` adapter over :class:`~pursuit_env.sim.PursuitSim`."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from .config import EnvConfig, check_starts
+from .maps import make_map
+from .observations import RayCaster, box, observation_size, observations, state, state_size
+from .rewards import nearest_pursuer_distance, step_rewards
+from .sim import PursuitSim, SimView
+from .workspace import Workspace
+
+__all__ = ["PursuitEvasionEnv", "build_workspace"]
+
+
+def build_workspace(cfg: EnvConfig) -> Workspace:
+    """The configured map: the given Workspace, or the preset built with ``map_options``."""
+    if isinstance(cfg.map, Workspace):
+        return cfg.map
+    opts = dict(cfg.map_options)
+    seed = opts.pop("seed", None)
+    return make_map(cfg.map, seed=seed, **opts)
+
+
+class PursuitEvasionEnv(ParallelEnv):
+    """Pursuit-evasion among static clutter in a continuous 2-D workspace.
+
+    Pursuers (``pursuer_0``, ...) chase evaders (``evader_0``, ...) at bounded speeds
+    through a cluttered rectangle. The scripted planners of :mod:`agents` (the paper's
+    wave, harmonic and diffusion potential pursuers, harmonic and random evaders) read
+    the true state through :meth:`view`; learned agents read their observations.
+
+    Action Space
+        ``Box(-1, 1, (2,), float32)`` per agent: the desired velocity as a fraction of
+        the agent's top speed. Norms above 1 are scaled back to 1 (documented
+        behaviour, not an error); NaN, inf, a wrong shape or a non-numeric dtype raise
+        ``ValueError``. Motion is clipped to free space: agents slide along walls.
+
+    Observation Space
+        ``Box(-1, 1, (6 + 5 N + K,), float32)``, the same layout for both teams; see
+        :mod:`pursuit_env.observations` for the field-by-field table (own position and
+        velocity, team flag, time remaining, every agent's relative position and
+        velocity with a present flag, ``K`` obstacle ranges).
+
+    Rewards
+        Zero-sum: an evader earns ``reward_alive`` per second uncaptured and pays
+        ``capture_penalty`` when captured; each pursuer gets minus the evaders' total
+        divided by the number of pursuers. ``distance_shaping`` adds a zero-sum term
+        proportional to the change of each evader's distance to its nearest pursuer.
+
+    Episode End
+        An evader is captured when its distance to a pursuer comes within
+        ``capture_radius`` at any moment of a step (closest approach of the two
+        segments). With ``terminate_on_capture`` (default) it terminates and leaves
+        ``env.agents``; when every evader is captured all agents terminate. Otherwise it
+        keeps playing, with its first capture time recorded. All agents truncate after
+        ``max_cycles`` steps.
+
+    Arguments
+        The keys of :class:`~pursuit_env.config.EnvConfig`; an unknown key raises
+        ``TypeError``. ``reset(seed, options={"starts": {agent: (x, y)}})`` overrides
+        the starts of an episode; other option keys are ignored with a warning.
+
+    Infos
+        ``position`` (metres, ``(2,)`` array), ``captured`` (bool),
+        ``distance_to_nearest_opponent`` (metres; inf when no opponent is left),
+        ``no_path`` (no active opponent in the agent's free component).
+
+    Version History
+        * v0: initial release.
+    """
+
+    metadata = {
+        "name": "pursuit_evasion_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 20,
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, **cfg: Any) -> None:
+        self.config = EnvConfig.from_kwargs(**cfg)
+        self.render_mode = self.config.render_mode
+        self.workspace = build_workspace(self.config)
+        self.sim = PursuitSim(self.config, self.workspace)
+        self.possible_agents = list(self.config.agent_ids)
+        self.agents: list[str] = []
+        n = len(self.possible_agents)
+        self._obs_space = box(observation_size(n, self.config.n_rays))
+        self._act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.state_space = box(state_size(n))
+        self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)
+        self._v_ref = float(max(self.config.speeds))
+        self._horizon = self.config.max_cycles * self.config.dt
+        self._rng: np.random.Generator | None = None
+        self._renderer = None
+        self._window = None
+        self._render_field = None
+
+    # ---------------------------------------------------------------- spaces
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._obs_space
+
+    def action_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._act_space
+
+    def _check_agent(self, agent: str) -> None:
+        if agent not in self.possible_agents:
+            raise KeyError(f"unknown agent {agent!r}; agents: {self.possible_agents}")
+
+    # ---------------------------------------------------------------- episode
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        options = dict(options or {})
+        starts = dict(self.config.starts or {})
+        if "starts" in options:
+            starts.update(check_starts(options.pop("starts"), self.possible_agents))
+        if options:  # PettingZoo's API test passes arbitrary options: tolerated, but said
+            warnings.warn(
+                f"reset() ignores unknown option(s) {sorted(options)}; known: ['starts']",
+                stacklevel=2,
+            )
+        self.sim.reset(self.sim.sample_starts(self._rng, starts))
+        self.agents = list(self.possible_agents)
+        self._d_nearest = nearest_pursuer_distance(
+            self.sim.distances(), self.sim.active[: self.sim.n_pursuers]
+        )
+        if self.render_mode is not None:  # trails are recorded from the first step
+            from .render import FrameRenderer
+
+            if self._renderer is None:
+                self._renderer = FrameRenderer(self.workspace)
+            self._renderer.reset()
+            self._renderer.record(self.sim.view())
+        return self._observations(), self._infos()
+
+    def _validate_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
+        if not isinstance(actions, Mapping):
+            raise ValueError(
+                f"actions must be a dict agent -> action, got {type(actions).__name__}"
+            )
+        unknown = [k for k in actions if k not in self.possible_agents]
+        if unknown:
+            raise ValueError(
+                f"actions for unknown agent(s) {unknown}; agents: {self.possible_agents}"
+            )
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing action(s) for live agent(s) {missing}")
+        out = np.zeros((len(self.possible_agents), 2))
+        for i, a in enumerate(self.possible_agents):
+            if a not in self.agents:
+                continue  # actions for agents that already left are ignored
+            u = np.asarray(actions[a])
+            if u.dtype == bool or not (
+                np.issubdtype(u.dtype, np.floating) or np.issubdtype(u.dtype, np.integer)
+            ):
+                raise ValueError(f"action of {a} must be a real number array, got dtype {u.dtype}")
+            if u.shape != (2,):
+                raise ValueError(f"action of {a} must have shape (2,), got {u.shape}")
+            u = u.astype(float)
+            if not np.isfinite(u).all():
+                raise ValueError(f"action of {a} must be finite, got {u.tolist()}")
+            norm = math.hypot(u[0], u[1])
+            out[i] = u / norm if norm > 1.0 else u
+        return out
+
+    def step(self, actions: Mapping[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called with no live agents: call reset() first")
+        u = self._validate_actions(actions)
+        sim = self.sim
+        np_ = sim.n_pursuers
+        uncaptured_before = sim.active[np_:] & ~sim.captured
+        newly = sim.step(u)
+        d_after = nearest_pursuer_distance(sim.distances(), sim.active[:np_])
+        rew = step_rewards(self.config, uncaptured_before, newly, self._d_nearest, d_after)
+        self._d_nearest = d_after
+        truncated = sim.step_count >= self.config.max_cycles
+        obs = self._observations()
+        infos = self._infos()
+        live = self.agents
+        rewards = {a: float(rew[self.possible_agents.index(a)]) for a in live}
+        terminations = {a: not bool(sim.active[self.possible_agents.index(a)]) for a in live}
+        truncations = {a: truncated for a in live}
+        self.agents = [a for a in live if not (terminations[a] or truncations[a])]
+        if self._renderer is not None:
+            self._renderer.record(sim.view())
+        if self.render_mode == "human":
+            self.render()
+        return (
+            {a: obs[a] for a in live},
+            rewards,
+            terminations,
+            truncations,
+            {a: infos[a] for a in live},
+        )
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        o = observations(self.sim, self._rays, self._v_ref, self._horizon)
+        return {a: o[i] for i, a in enumerate(self.possible_agents)}
+
+    def _infos(self) -> dict[str, dict[str, Any]]:
+        sim = self.sim
+        np_ = sim.n_pursuers
+        d = sim.distances()
+        comp = self.workspace.component_of(sim.positions)
+        out = {}
+        for i, a in enumerate(self.possible_agents):
+            if i < np_:
+                opp = np.arange(np_, len(self.possible_agents))
+                dist = d[i]
+                captured = False
+            else:
+                opp = np.arange(np_)
+                dist = d[:, i - np_]
+                captured = bool(sim.captured[i - np_])
+            on = sim.active[opp]
+            nearest = float(dist[on].min()) if on.any() else math.inf
+            no_path = not bool(np.any(on & (comp[opp] == comp[i])))
+            out[a] = {
+                "position": sim.positions[i].copy(),
+                "captured": captured,
+                "distance_to_nearest_opponent": nearest,
+                "no_path": no_path,
+            }
+        return out
+
+    # ---------------------------------------------------------------- views
+
+    def view(self) -> SimView:
+        """Read-only snapshot of the true state (for scripted policies: full information)."""
+        return self.sim.view()
+
+    def state(self) -> np.ndarray:
+        return state(self.sim, self._v_ref, self._horizon)
+
+    # ---------------------------------------------------------------- rendering
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn(
+                "render() called without render_mode; pass render_mode='rgb_array'"
+            )
+            return None
+        from .fields import HarmonicField
+        from .render import FrameRenderer, HumanWindow
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.workspace)
+            self._renderer.record(self.view())
+        view = self.view()
+        targets = view.positions[view.evader_rows][view.active[view.evader_rows]]
+        u = None
+        if len(targets):
+            # Display only: the harmonic potential the pursuers would descend (eq. 36).
+            if self._render_field is None:
+                radius = max(self.config.capture_radius, 0.5 * self.workspace.cell_size)
+                self._render_field = HarmonicField(self.workspace, target_radius=radius)
+                self._render_field.reset(targets)
+            else:
+                self._render_field.step(self.config.dt, targets)
+            u = self._render_field.u
+        frame = self._renderer.frame(view, u)
+        if self.render_mode == "human":
+            if self._window is None:
+                self._window = HumanWindow(self.metadata["render_fps"])
+            self._window.show(frame)
+            return None
+        return frame
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        self._renderer = None
+        self._render_field = None

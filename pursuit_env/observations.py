@@ -1,0 +1,103 @@
+"""Observations and the global state: pure functions of the simulator's state.
+
+One layout, one shape for both teams (so policies can share parameters). For agent ``i``
+with ``N`` agents and ``K`` rays, ``obs`` is float32 of length ``6 + 5 N + K``:
+
+=============  =====  ==================================================================
+slice          size   content (every entry within [-1, 1])
+=============  =====  ==================================================================
+0:2            2      own position, ``2 x / W - 1``, ``2 y / H - 1``
+2:4            2      own velocity / ``v_ref`` (``v_ref`` = the largest top speed)
+4              1      team: +1 pursuer, -1 evader
+5              1      time remaining, ``1 - t / (max_cycles dt)``
+6 + 5 j ...    5      agent ``j`` (in ``possible_agents`` order): relative position / map
+                      diagonal (2), relative velocity / (2 v_ref) (2), present flag (1);
+                      all zero for ``j = i`` and for agents no longer active
+6 + 5 N ...    K      range to clutter along ray ``k`` (angle ``2 pi k / K`` from +x),
+                      / ``ray_range``, in [0, 1]
+=============  =====  ==================================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from .sim import PursuitSim
+
+__all__ = ["RayCaster", "observation_size", "observations", "state", "state_size"]
+
+
+def observation_size(n_agents: int, n_rays: int) -> int:
+    return 6 + 5 * n_agents + n_rays
+
+
+def state_size(n_agents: int) -> int:
+    return 1 + 5 * n_agents
+
+
+def box(size: int) -> spaces.Box:
+    return spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
+
+
+class RayCaster:
+    """Range to clutter along ``K`` fixed rays, sampled every half cell up to ``ray_range``."""
+
+    def __init__(self, sim: PursuitSim, n_rays: int, ray_range: float) -> None:
+        self.ws = sim.workspace
+        self.n_rays = n_rays
+        self.ray_range = ray_range
+        step = 0.5 * self.ws.cell_size
+        self.dist = np.arange(1, int(np.ceil(ray_range / step)) + 1) * step
+        self.dist = np.minimum(self.dist, ray_range)
+        ang = 2 * np.pi * np.arange(n_rays) / max(n_rays, 1)
+        self.offsets = (
+            self.dist[None, :, None] * np.stack([np.cos(ang), np.sin(ang)], -1)[:, None, :]
+        )
+
+    def __call__(self, positions: np.ndarray) -> np.ndarray:
+        """``(n, K)`` ranges in [0, 1] for points ``(n, 2)``."""
+        if self.n_rays == 0:
+            return np.zeros((len(positions), 0))
+        pts = positions[:, None, None, :] + self.offsets[None]
+        blocked = ~self.ws.is_free(pts)  # (n, K, S)
+        first = np.where(blocked.any(-1), blocked.argmax(-1), len(self.dist))
+        rng = np.where(
+            first < len(self.dist), self.dist[np.minimum(first, len(self.dist) - 1)], self.ray_range
+        )
+        # the segment before the first blocked sample is free: report its start
+        rng = np.where(first < len(self.dist), rng - 0.5 * self.ws.cell_size, rng)
+        return np.clip(rng / self.ray_range, 0.0, 1.0)
+
+
+def observations(sim: PursuitSim, rays: RayCaster, v_ref: float, horizon: float) -> np.ndarray:
+    """Observations of every agent, ``(N, 6 + 5 N + K)`` float32 (rows of inactive agents too)."""
+    ws = sim.workspace
+    n = len(sim.agent_ids)
+    pos, vel, act = sim.positions, sim.velocities, sim.active
+    diag = float(np.hypot(ws.width, ws.height))
+    out = np.zeros((n, observation_size(n, rays.n_rays)))
+    out[:, 0] = 2 * pos[:, 0] / ws.width - 1
+    out[:, 1] = 2 * pos[:, 1] / ws.height - 1
+    out[:, 2:4] = vel / v_ref
+    out[:, 4] = np.where(np.arange(n) < sim.n_pursuers, 1.0, -1.0)
+    out[:, 5] = max(0.0, 1.0 - sim.time / horizon)
+    rel_p = (pos[None, :, :] - pos[:, None, :]) / diag  # [i, j] = p_j - p_i
+    rel_v = (vel[None, :, :] - vel[:, None, :]) / (2 * v_ref)
+    present = act[None, :] & ~np.eye(n, dtype=bool)
+    others = np.concatenate([rel_p, rel_v, present[..., None].astype(float)], axis=-1)
+    others *= present[..., None]
+    out[:, 6 : 6 + 5 * n] = others.reshape(n, 5 * n)
+    out[:, 6 + 5 * n :] = rays(pos)
+    return np.clip(out, -1.0, 1.0).astype(np.float32)
+
+
+def state(sim: PursuitSim, v_ref: float, horizon: float) -> np.ndarray:
+    """Global state: per agent scaled position (2), velocity (2), active flag (1); time left."""
+    ws = sim.workspace
+    pos = np.column_stack(
+        [2 * sim.positions[:, 0] / ws.width - 1, 2 * sim.positions[:, 1] / ws.height - 1]
+    )
+    per = np.column_stack([pos, sim.velocities / v_ref, sim.active.astype(float)])
+    out = np.concatenate([per.ravel(), [max(0.0, 1.0 - sim.time / horizon)]])
+    return np.clip(out, -1.0, 1.0).astype(np.float32)

@@ -1,0 +1,39 @@
+"""Rewards: zero-sum by default, pure functions of what happened in a step.
+
+An evader earns ``reward_alive * dt`` for each step it starts uncaptured, pays
+``capture_penalty`` in the step it is captured, and with ``distance_shaping = c`` earns
+``c * (d_after - d_before)`` (its distance in metres to the nearest active pursuer).
+Each pursuer receives minus the evaders' total divided by the number of pursuers, so the
+rewards of all agents sum to zero at every step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import EnvConfig
+
+__all__ = ["nearest_pursuer_distance", "step_rewards"]
+
+
+def nearest_pursuer_distance(distances: np.ndarray, pursuer_active: np.ndarray) -> np.ndarray:
+    """Per evader, the distance to the nearest active pursuer (inf if none)."""
+    d = np.where(pursuer_active[:, None], distances, np.inf)
+    return d.min(axis=0)
+
+
+def step_rewards(
+    cfg: EnvConfig,
+    uncaptured_before: np.ndarray,
+    newly_captured: np.ndarray,
+    d_before: np.ndarray,
+    d_after: np.ndarray,
+) -> np.ndarray:
+    """Rewards of all agents ``(n_pursuers + n_evaders,)``, pursuers first."""
+    r_e = np.where(uncaptured_before, cfg.reward_alive * cfg.dt, 0.0)
+    r_e = r_e - cfg.capture_penalty * newly_captured
+    if cfg.distance_shaping:
+        change = np.where(np.isfinite(d_before) & np.isfinite(d_after), d_after - d_before, 0.0)
+        r_e = r_e + cfg.distance_shaping * change * uncaptured_before
+    r_p = np.full(cfg.n_pursuers, -r_e.sum() / cfg.n_pursuers)
+    return np.concatenate([r_p, r_e])
