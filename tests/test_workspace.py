@@ -253,7 +253,7 @@ def test_from_image_agrees_with_ascii(tmp_path):
     from PIL import Image
 
     path = tmp_path / "axes.png"
-    Image.fromarray(ascii_to_pixels(AXES_ASCII), mode="L").save(path)
+    Image.fromarray(ascii_to_pixels(AXES_ASCII)).save(path)
     ws = Workspace.from_image(str(path), cell_size=0.5)
     ref = Workspace.from_ascii(AXES_ASCII, cell_size=0.5)
     assert ws.shape == ref.shape == (6, 11)
@@ -270,7 +270,7 @@ def test_from_image_rgb_and_threshold(tmp_path):
     grey[3, 4] = 150  # 0.588 of white: free at threshold 0.5, blocked at 0.7
     rgb = np.repeat(grey[:, :, None], 3, axis=2).astype(np.uint8)
     path = tmp_path / "axes_rgb.png"
-    Image.fromarray(rgb, mode="RGB").save(path)
+    Image.fromarray(rgb).save(path)
     ref = Workspace.from_ascii(AXES_ASCII).occupancy
     np.testing.assert_array_equal(Workspace.from_image(str(path)).occupancy, ref)
     dark = Workspace.from_image(str(path), threshold=0.7).occupancy
@@ -340,8 +340,16 @@ SHAPES = {
         )
     ),
     "polygon_u_shape": Polygon(
-        ((6.0, 1.0), (10.0, 1.0), (10.0, 5.0), (9.0, 5.0), (9.0, 2.0), (7.0, 2.0), (7.0, 5.0))
-        + ((6.0, 5.0),)
+        (
+            (6.0, 1.0),
+            (10.0, 1.0),
+            (10.0, 5.0),
+            (9.0, 5.0),
+            (9.0, 2.0),
+            (7.0, 2.0),
+            (7.0, 5.0),
+            (6.0, 5.0),
+        )
     ),
 }
 
@@ -658,7 +666,7 @@ def test_clip_motion_is_vectorised_over_leading_shapes():
     )
     one = ws.clip_motion(start[0, 0], d[0, 0])
     assert one.shape == (2,)
-    np.testing.assert_allclose(one, end[0, 0])
+    np.testing.assert_array_equal(one, ws.clip_motion(start[0, 0][None], d[0, 0][None])[0])
 
 
 def test_clip_motion_does_not_modify_inputs():
@@ -680,7 +688,7 @@ def test_clip_motion_does_not_modify_inputs():
         ([[5.0, 5.0]], [[-np.inf, 1.0]], "finite"),
         ([[0.1, 5.0]], [[1.0, 0.0]], "free space"),  # in the outer wall
         ([[-3.0, 5.0]], [[1.0, 0.0]], "free space"),  # outside the rectangle
-        ([[5.0, 5.0], [3.0, 6.4]], [[1.0, 0.0], [0.0, 1.0]], "free space"),  # in the block
+        ([[5.0, 5.0], [3.0, 5.5]], [[1.0, 0.0], [0.0, 1.0]], "free space"),  # in the block
         ([[5.0, 5.0], [6.0, 6.0]], [[1.0, 0.0]], "shape"),
         ([[5.0, 5.0]], [[1.0, 0.0], [1.0, 0.0]], "shape"),
         ([[5.0, 5.0]], [[1.0, 0.0, 0.0]], "last axis"),
@@ -826,7 +834,7 @@ def test_check_points_accepts_free_points():
     out = ws.check_points("pursuers", [[1, 1], [6.5, 5.5]])
     assert out.dtype == float
     np.testing.assert_array_equal(out, [[1.0, 1.0], [6.5, 5.5]])
-    assert ws.check_points("e", np.full((3, 4, 2), 6.0)).shape == (3, 4, 2)
+    assert ws.check_points("e", np.full((3, 4, 2), 5.5)).shape == (3, 4, 2)
 
 
 @pytest.mark.parametrize(
