@@ -324,13 +324,17 @@ class Workspace:
     def cell_of(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Grid cell of each point: the tuple ``(iy, ix)``, usable as ``occupancy[idx]``.
 
-        Points outside the rectangle map to the nearest border (wall) cell.
+        Points outside the rectangle map to the nearest border (wall) cell, non-finite
+        coordinates to the first (wall) row or column.
         """
         p = self._as_points(points)
         ny, nx = self.shape
-        with np.errstate(invalid="ignore"):
-            ix = np.clip(np.floor(p[..., 0] / self.cell_size), 0, nx - 1).astype(np.intp)
-            iy = np.clip(np.floor(p[..., 1] / self.cell_size), 0, ny - 1).astype(np.intp)
+        # Non-finite coordinates go to the border (wall) cell, as points outside do; a NaN
+        # cast to an integer would be an arbitrary, platform-dependent index.
+        x = np.where(np.isfinite(p[..., 0]), p[..., 0], -1.0)
+        y = np.where(np.isfinite(p[..., 1]), p[..., 1], -1.0)
+        ix = np.clip(np.floor(x / self.cell_size), 0, nx - 1).astype(np.intp)
+        iy = np.clip(np.floor(y / self.cell_size), 0, ny - 1).astype(np.intp)
         return iy, ix
 
     def is_free(self, points: np.ndarray) -> np.ndarray:
@@ -390,8 +394,10 @@ class Workspace:
                 moved_up = nxt > cur
                 moved_down = nxt < cur
                 hit = blocked & (moved_up | moved_down)
-                q = np.where(hit & moved_up, (cur + 1) * h - margin, q)
-                q = np.where(hit & moved_down, cur * h + margin, q)
+                # stop short of the face, but never behind the start (a start may already
+                # lie closer to the face than the margin)
+                q = np.where(hit & moved_up, np.maximum((cur + 1) * h - margin, p[:, axis]), q)
+                q = np.where(hit & moved_down, np.minimum(cur * h + margin, p[:, axis]), q)
                 p[:, axis] = q
         return p.reshape(np.shape(start))
 
@@ -418,6 +424,10 @@ class Workspace:
         self, rng: np.random.Generator, n: int, component: int | None = None
     ) -> np.ndarray:
         """``n`` points drawn uniformly over free cells (of one component if given)."""
+        if component is not None and component < 1:
+            raise ValueError(
+                f"component labels start at 1 (0 marks blocked cells), got {component}"
+            )
         mask = self.free if component is None else self.components == component
         iy, ix = np.nonzero(mask)
         if iy.size == 0:
@@ -440,11 +450,12 @@ class Workspace:
         ok = self.is_free(p)
         if not ok.all():
             bad = p.reshape(-1, 2)[~ok.reshape(-1)][0]
-            where = (
-                "outside the workspace"
-                if not (0 <= bad[0] < self.width and 0 <= bad[1] < self.height)
-                else "inside clutter"
-            )
+            if not np.isfinite(bad).all():
+                where = "not finite, so outside the workspace"
+            elif not (0 <= bad[0] < self.width and 0 <= bad[1] < self.height):
+                where = "outside the workspace"
+            else:
+                where = "inside clutter"
             raise ValueError(
                 f"{name} {tuple(map(float, bad))} is {where}; allowed: free points of the "
                 f"{self.width} x {self.height} m workspace {self.name!r}"

@@ -54,12 +54,6 @@ CORNER_TOUCH = """
 ######
 """
 
-# A NaN cast to an index is out of range on x86 (INT_MIN) but 0 on e.g. ARM; the NaN
-# bug below only shows where the cast lands out of range.
-with np.errstate(invalid="ignore"):
-    _NAN_AS_INDEX = int(np.array([np.nan]).astype(np.intp)[0])
-_NAN_INDEX_OUT_OF_RANGE = not 0 <= _NAN_AS_INDEX < 3
-
 
 def ascii_to_pixels(text: str) -> np.ndarray:
     """Grey pixels (top text line = pixel row 0): '#' -> 0 (black), '.' -> 255."""
@@ -456,11 +450,6 @@ def test_is_free_outside_rectangle_and_infinite_points():
     np.testing.assert_array_equal(ws.is_free(pts), [False] * 8 + [True])
 
 
-@pytest.mark.xfail(
-    _NAN_INDEX_OUT_OF_RANGE,
-    reason="cell_of casts NaN to an out-of-range index, so is_free raises IndexError",
-    strict=True,
-)
 @pytest.mark.parametrize("point", [[np.nan, 3.5], [3.5, np.nan], [np.nan, np.nan]])
 def test_is_free_nan_points_are_not_free(point):
     """NaN points are not free (is_free documents: non-finite points are not free)."""
@@ -469,11 +458,6 @@ def test_is_free_nan_points_are_not_free(point):
     np.testing.assert_array_equal(ws.is_free(pts), [True, False])
 
 
-@pytest.mark.xfail(
-    _NAN_INDEX_OUT_OF_RANGE,
-    reason="NaN points raise IndexError from is_free instead of ValueError / label 0",
-    strict=True,
-)
 @pytest.mark.parametrize("method", ["component_of", "check_points", "clip_motion"])
 def test_nan_points_handled_by_is_free_callers(method):
     """component_of gives 0, check_points and clip_motion raise ValueError for NaN points."""
@@ -701,11 +685,6 @@ def test_clip_motion_rejects_bad_input(start, d, match):
         ws.clip_motion(np.array(start), np.array(d))
 
 
-@pytest.mark.xfail(
-    reason="clip_motion snaps to face +/- margin even when the start is already closer "
-    "than the margin to a blocked face, so the agent moves backwards, further than asked",
-    strict=True,
-)
 @pytest.mark.parametrize(
     ("start", "d"),
     [
@@ -809,11 +788,6 @@ def test_random_free_points_in_a_component():
     assert ws.random_free_points(rng, 0).shape == (0, 2)
 
 
-@pytest.mark.xfail(
-    reason="component=0 selects components == 0, i.e. the blocked cells, and returns "
-    "points inside the walls instead of raising",
-    strict=True,
-)
 def test_random_free_points_component_zero_is_not_blocked_space():
     """Label 0 (what component_of gives for blocked points) never yields blocked points."""
     ws = Workspace.from_ascii(TWO_ROOMS)
