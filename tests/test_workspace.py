@@ -572,7 +572,8 @@ def test_clip_motion_slides_along_vertical_wall():
     ws = make_map("open")  # the left wall ends at x = 0.25
     end = ws.clip_motion(np.array([2.0, 6.0]), np.array([-8.0, -3.5]))
     assert end[1] == pytest.approx(2.5, abs=1e-12)
-    assert 0.25 < end[0] < 0.25 + 1e-3
+    # it may stop on the wall's face itself: that point belongs to the free cell
+    assert 0.25 <= end[0] < 0.25 + 1e-3
     assert ws.is_free(end)
 
 
@@ -782,8 +783,8 @@ def test_random_free_points_in_a_component():
         p = ws.random_free_points(rng, 200, component=k)
         assert ws.is_free(p).all()
         assert (ws.component_of(p) == k).all()
-    for k in (3, -1):
-        with pytest.raises(ValueError, match="no free cell"):
+    for k, match in ((3, "no free cell"), (-1, "labels start at 1")):
+        with pytest.raises(ValueError, match=match):
             ws.random_free_points(rng, 5, component=k)
     assert ws.random_free_points(rng, 0).shape == (0, 2)
 
