@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,6 +28,16 @@ def check_positive(name: str, value: float) -> float:
     if not math.isfinite(v) or v <= 0.0:
         raise ValueError(f"{name} must be a finite positive number, got {value!r}")
     return v
+
+
+@dataclass(frozen=True)
+class FieldSample:
+    """``V``, ``grad V``, the partial ``dV/dt`` and ``grad dV/dt`` at some points."""
+
+    value: np.ndarray
+    gradient: np.ndarray
+    time_derivative: np.ndarray
+    time_derivative_gradient: np.ndarray
 
 
 class PotentialField(ABC):
@@ -225,6 +236,21 @@ class PotentialField(ABC):
         u_now, _ = self._sample(points)
         u_prev, _ = self._sample(points, previous=True)
         return (-(u_now - u_prev) / self._last_dt).reshape(shape)
+
+    def probe(self, points: np.ndarray) -> FieldSample:
+        """Everything a controller reads at points ``(n, 2)``, from two samplings.
+
+        ``value`` ``(n,)``, ``gradient`` ``(n, 2)``, the partial ``time_derivative``
+        ``(n,)`` and its gradient ``(n, 2)`` over the last step (zeros before the first).
+        """
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        u, gu = self._sample(p)
+        if self._last_dt == 0.0:
+            du, dgu = np.zeros_like(u), np.zeros_like(gu)
+        else:
+            u0, gu0 = self._sample(p, previous=True)
+            du, dgu = (u - u0) / self._last_dt, (gu - gu0) / self._last_dt
+        return FieldSample(self.C - u, -gu, -du, -dgu)
 
     def reachable(self, points: np.ndarray) -> np.ndarray:
         """True where a point lies in the free component of a target (a path exists).

@@ -75,9 +75,10 @@ def _unknown_mask(ws: Workspace, boundary: str, pinned_flat: int | None) -> np.n
     unknown = ws.free.copy()
     if pinned_flat is not None:
         unknown.ravel()[pinned_flat] = False
-    if boundary == "neumann":
+    if boundary == "neumann" and pinned_flat is not None:
         # A Neumann component with no Dirichlet cell makes A singular: only the component
         # holding the pinned start carries unknowns; elsewhere U = 0 (no path, see reachable()).
+        # (Without a pin the field is screened, and screening makes every component regular.)
         comp = ws.components.ravel()[pinned_flat]
         unknown &= ws.components == comp
     return unknown
@@ -150,7 +151,9 @@ class HarmonicField(PotentialField):
     screening_length : float, optional
         If given (metres), solve the screened equation ``lap V = (V - C) / l**2`` instead
         (in ``U``: ``lap U = U / l**2``): the influence of a target decays over about ``l``
-        instead of spreading over the whole free component. Used by evaders.
+        instead of spreading over the whole free component. With ``boundary="neumann"``
+        the start may then be omitted: reflecting walls everywhere, regular because of the
+        screening. Used by evaders.
 
     Examples
     --------
@@ -186,12 +189,19 @@ class HarmonicField(PotentialField):
             raise RuntimeError("call reset() first")
         return self._op
 
+    def _check_start(self, start: np.ndarray | None) -> np.ndarray | None:
+        if self.boundary == "neumann" and self.screening and start is None:
+            return None  # reflecting walls; the screening term makes the problem regular
+        return super()._check_start(start)
+
     def _reset(self) -> None:
-        if self.boundary == "neumann":
+        if self.boundary == "neumann" and self._start is not None:
             iy, ix = self.workspace.cell_of(self._start)
             self._op = _operator(
                 self.workspace, "neumann", int(iy * self.workspace.shape[1] + ix), self.screening
             )
+        elif self.boundary == "neumann":
+            self._op = _operator(self.workspace, "neumann", None, self.screening)
         self._state = self._solve()
         self._prev = self._state
 
@@ -250,9 +260,9 @@ def harmonic_direct(
     """
     boundary = check_boundary(boundary)
     pinned_flat = None
-    if boundary == "neumann":
+    if boundary == "neumann" and (start is not None or not screening_length):
         if start is None:
-            raise ValueError("boundary='neumann' needs start")
+            raise ValueError("boundary='neumann' needs start (or a screening_length)")
         iy, ix = workspace.cell_of(np.asarray(start, dtype=float))
         pinned_flat = int(iy * workspace.shape[1] + ix)
     A, cells, _, unknown = build_operator(

@@ -1,0 +1,190 @@
+"""Evaders: the harmonic evader, the random (protean) evader of Fig. 19, straight flight.
+
+Both potential evaders use the same *pursuer field* ``P``: the screened harmonic
+potential ``lap P = P / l^2`` with ``P = 1`` on discs around the pursuers and reflecting
+walls (``dP/dn = 0``), ``l`` = ``screening_length`` (default: the safe distance).
+``P(x)`` is the chance that a random walk from ``x``, killed at rate ``1 / l^2``, meets a
+pursuer before it dies: a probabilistic collision measure with respect to the pursuers.
+
+Why these boundary conditions (the paper's ref. [19] is not specified): with walls as
+sinks (``P = 0`` on Gamma) the descent runs into the nearest wall and stays pinned there,
+even against a slower pursuer, which makes every pursuer look good. Reflecting walls do
+not attract the evader, so it escapes along walls and out of corners; the screening
+gives the low set that a collision measure needs (with ``P = 1`` on the pursuers and
+nothing at 0, ``P`` would be 1 everywhere) and it factors once per map, only the pursuer
+discs move. ``tests/agents/test_evaders.py`` checks what the choice does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pursuit_env.fields import HarmonicField
+from pursuit_env.sim import SimView
+
+from .base import ScriptedPolicy
+from .controllers import normalise
+
+__all__ = ["HarmonicEvader", "RandomEvader", "StraightFlee"]
+
+
+def _positive(name: str, value: float) -> float:
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    return value
+
+
+class _PursuerFieldEvader(ScriptedPolicy):
+    team = "evader"
+
+    def __init__(self, *, screening_length: float | None, default_length: float) -> None:
+        self.screening_length = _positive(
+            "screening_length", default_length if screening_length is None else screening_length
+        )
+
+    def _setup(self, view: SimView) -> None:
+        radius = max(view.capture_radius, 0.5 * view.workspace.cell_size)
+        self.field = HarmonicField(
+            view.workspace,
+            boundary="neumann",
+            target_radius=radius,
+            screening_length=self.screening_length,
+        )
+
+    def pursuer_field(self, view: SimView) -> HarmonicField | None:
+        """``P`` for the current pursuer positions (quasi-stationary), or None if none is active."""
+        pursuers = view.opponents(self.agent_id)
+        if len(pursuers) == 0:
+            return None
+        return self.field.reset(pursuers)
+
+
+class HarmonicEvader(_PursuerFieldEvader):
+    """Harmonic evader: when a pursuer is nearer than ``safe_distance``, descend ``P``
+    (eq. 40, speed-normalised); otherwise stay put.
+
+    Parameters
+    ----------
+    safe_distance : float
+        Metres (the paper: 4 m). The evader starts escaping below this distance.
+    screening_length : float, optional
+        ``l`` of the pursuer field, metres; default ``safe_distance``.
+    """
+
+    def __init__(
+        self, *, safe_distance: float = 4.0, screening_length: float | None = None
+    ) -> None:
+        self.safe_distance = _positive("safe_distance", safe_distance)
+        super().__init__(screening_length=screening_length, default_length=self.safe_distance)
+        self.params = {
+            "safe_distance": self.safe_distance,
+            "screening_length": self.screening_length,
+        }
+
+    def _decide(self, view: SimView) -> np.ndarray:
+        pos = view.positions[self.index]
+        pursuers = view.opponents(self.agent_id)
+        if len(pursuers) == 0 or np.hypot(*(pursuers - pos).T).min() >= self.safe_distance:
+            return np.zeros(2)
+        field = self.pursuer_field(view)
+        # eq. 40: descend the evader's potential, which here is P = C - V of the field
+        return normalise(field.gradient(pos[None])[0])
+
+
+class RandomEvader(_PursuerFieldEvader):
+    """Protean evader (Fig. 19): random headings whose look-ahead risk is within ``risk_level``.
+
+    Every ``hold_time`` seconds (or sooner, when the held heading's risk rises above
+    ``risk_level``) the evader draws ``n_candidates`` random headings and takes the first
+    whose risk is at most ``risk_level``, else the least risky one. The risk of a heading
+    is ``P`` at the point ``look_ahead`` metres along it, and 1 when clutter blocks the
+    straight segment to that point (the forbidden regions are certain collisions).
+
+    Parameters
+    ----------
+    risk_level : float
+        In (0, 1]; the paper runs 0.6.
+    hold_time : float
+        Seconds a heading is kept.
+    look_ahead : float
+        Metres.
+    n_candidates : int
+        Headings drawn per decision.
+    screening_length : float
+        ``l`` of the pursuer field, metres (default 4, the harmonic evader's safe distance).
+    """
+
+    def __init__(
+        self,
+        *,
+        risk_level: float = 0.6,
+        hold_time: float = 1.0,
+        look_ahead: float = 1.5,
+        n_candidates: int = 16,
+        screening_length: float | None = None,
+    ) -> None:
+        if not (np.isfinite(risk_level) and 0 < risk_level <= 1):
+            raise ValueError(f"risk_level must be in (0, 1], got {risk_level!r}")
+        if not isinstance(n_candidates, int) or n_candidates < 1:
+            raise ValueError(f"n_candidates must be a positive integer, got {n_candidates!r}")
+        self.risk_level = float(risk_level)
+        self.hold_time = _positive("hold_time", hold_time)
+        self.look_ahead = _positive("look_ahead", look_ahead)
+        self.n_candidates = n_candidates
+        super().__init__(screening_length=screening_length, default_length=4.0)
+        self.params = {
+            "risk_level": self.risk_level,
+            "hold_time": self.hold_time,
+            "look_ahead": self.look_ahead,
+        }
+
+    def _setup(self, view: SimView) -> None:
+        super()._setup(view)
+        self._heading: np.ndarray | None = None
+        self._since = 0.0
+        self._last_time = view.time
+
+    def risk(self, view: SimView, headings: np.ndarray) -> np.ndarray:
+        """Risk in [0, 1] of each unit heading ``(k, 2)``."""
+        ws = view.workspace
+        pos = view.positions[self.index]
+        ends = pos + self.look_ahead * headings
+        n = int(np.ceil(self.look_ahead / (0.5 * ws.cell_size))) + 1
+        seg = pos + np.linspace(0.0, 1.0, n)[None, :, None] * (ends - pos)[:, None, :]
+        blocked = ~ws.is_free(seg).all(axis=1)
+        field = self.pursuer_field(view)
+        p = (
+            np.zeros(len(headings))
+            if field is None
+            else 1.0 - field.value(np.where(blocked[:, None], pos, ends))
+        )
+        return np.where(blocked, 1.0, np.clip(p, 0.0, 1.0))
+
+    def _decide(self, view: SimView) -> np.ndarray:
+        self._since += view.time - self._last_time
+        self._last_time = view.time
+        stale = self._heading is None or self._since >= self.hold_time - 1e-9
+        if not stale and self.risk(view, self._heading[None])[0] > self.risk_level:
+            stale = True
+        if stale:
+            ang = self.rng.uniform(0.0, 2 * np.pi, self.n_candidates)
+            cand = np.column_stack([np.cos(ang), np.sin(ang)])
+            r = self.risk(view, cand)
+            ok = np.flatnonzero(r <= self.risk_level)
+            self._heading = cand[ok[0] if ok.size else int(np.argmin(r))]
+            self._since = 0.0
+        return self._heading
+
+
+class StraightFlee(ScriptedPolicy):
+    """Runs directly away from the nearest pursuer at top speed (sliding along clutter)."""
+
+    team = "evader"
+
+    def _decide(self, view: SimView) -> np.ndarray:
+        pursuers = view.opponents(self.agent_id)
+        if len(pursuers) == 0:
+            return np.zeros(2)
+        d = view.positions[self.index] - pursuers
+        return normalise(d[np.argmin(np.hypot(d[:, 0], d[:, 1]))])

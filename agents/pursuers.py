@@ -1,0 +1,297 @@
+"""Pursuers: the paper's PDE-ODE planners and two non-PDE baselines.
+
+Every pursuer treats all live evaders as targets (sinks of its field). Speed
+normalisation (eq. 39) makes each one move at its top speed along its guidance
+direction; it stands still where the direction vanishes or no evader is reachable.
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import Literal
+
+import numpy as np
+from scipy.sparse import csgraph, csr_matrix
+
+from pursuit_env.fields import DiffusionField, HarmonicField, PotentialField, WaveField
+from pursuit_env.fields.base import FieldSample
+from pursuit_env.sim import SimView
+from pursuit_env.workspace import Workspace
+
+from .base import ScriptedPolicy
+from .controllers import check_eta_parameters, gradient_descent, lead_descent, normalise, wave_ode
+
+__all__ = [
+    "DiffusionPursuer",
+    "FieldPursuer",
+    "HarmonicPursuer",
+    "PurePursuit",
+    "ShortestPathPursuer",
+    "WavePursuer",
+]
+
+
+def sink_radius(view: SimView, radius: float | None) -> float:
+    """The target-disc radius: the given one, else the capture radius (at least half a cell)."""
+    if radius is not None:
+        return radius
+    return max(view.capture_radius, 0.5 * view.workspace.cell_size)
+
+
+class FieldPursuer(ScriptedPolicy):
+    """A pursuer that owns a potential field with the live evaders as sinks.
+
+    Subclasses give the field (:meth:`make_field`) and the ODE (:meth:`direction`).
+
+    Parameters
+    ----------
+    boundary : {"dirichlet", "neumann"}
+        BVP-1 (default: ``V = C`` on Gamma) or BVP-2 (``dV/dn = 0`` on Gamma, ``V = C`` at
+        the pursuer's start).
+    target_radius : float, optional
+        Radius of the sink discs in metres; default the env's capture radius.
+    """
+
+    team = "pursuer"
+
+    def __init__(self, *, boundary: str = "dirichlet", target_radius: float | None = None) -> None:
+        if boundary not in ("dirichlet", "neumann"):
+            raise ValueError(f"boundary must be 'dirichlet' or 'neumann', got {boundary!r}")
+        self.boundary = boundary
+        self.target_radius = target_radius
+        self.field: PotentialField | None = None
+        self.params = {"boundary": boundary}
+
+    def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
+        raise NotImplementedError
+
+    def direction(self, sample: FieldSample) -> np.ndarray:
+        raise NotImplementedError
+
+    def _targets(self, view: SimView) -> np.ndarray:
+        return view.opponents(self.agent_id)
+
+    def _setup(self, view: SimView) -> None:
+        self.field = self.make_field(view.workspace, sink_radius(view, self.target_radius))
+        targets = self._targets(view)
+        start = view.positions[self.index] if self.boundary == "neumann" else None
+        self._started = len(targets) > 0
+        if self._started:
+            self.field.reset(targets, start=start)
+
+    def _advance(self, view: SimView, elapsed: float) -> None:
+        targets = self._targets(view)
+        if len(targets) and self._started:
+            self.field.step(elapsed, targets)
+
+    def _decide(self, view: SimView) -> np.ndarray:
+        pos = view.positions[self.index][None]
+        if not self._started or len(self._targets(view)) == 0 or not self.field.reachable(pos)[0]:
+            return np.zeros(2)
+        return normalise(self.direction(self.field.probe(pos))[0])
+
+
+class HarmonicPursuer(FieldPursuer):
+    """Quasi-stationary Laplace pursuer: ``lap V = 0`` re-solved every step (eq. 36) and
+    gradient descent ``x' = -grad V`` (eq. 37), speed-normalised (eq. 39)."""
+
+    def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
+        return HarmonicField(workspace, boundary=self.boundary, target_radius=radius)
+
+    def direction(self, sample: FieldSample) -> np.ndarray:
+        return gradient_descent(sample.gradient)
+
+
+class DiffusionPursuer(FieldPursuer):
+    """Diffusion pursuer: ``lap V = (1 / a^2) dV/dt`` (eq. 38) with eq. 37, normalised (eq. 39).
+
+    Parameters
+    ----------
+    diffusivity : float
+        ``a^2`` of eq. 38 in m^2/s (default 5).
+    """
+
+    def __init__(self, *, diffusivity: float = 5.0, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.diffusivity = diffusivity
+        self.params["diffusivity"] = diffusivity
+        if not (np.isfinite(diffusivity) and diffusivity > 0):
+            raise ValueError(f"diffusivity must be finite and > 0, got {diffusivity!r}")
+
+    def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
+        return DiffusionField(
+            workspace, diffusivity=self.diffusivity, boundary=self.boundary, target_radius=radius
+        )
+
+    def direction(self, sample: FieldSample) -> np.ndarray:
+        return gradient_descent(sample.gradient)
+
+
+WaveODE = Literal["lead", "paper", "gradient"]
+
+
+class WavePursuer(FieldPursuer):
+    """The paper's wave-potential pursuer: a wave field (eq. 3, 8/9) and an ODE on it.
+
+    ``ode`` selects how the field becomes a heading (all speed-normalised, eq. 39):
+
+    * ``"lead"`` (default): descend the field extrapolated ``lead_time`` seconds ahead,
+      ``g = -grad (V + T dV/dt)`` (:func:`~agents.controllers.lead_descent`).
+    * ``"paper"``: eq. 12 as written, ``g = -[grad V + grad V dV/dt / beta(|grad V|^2)]``
+      with beta (eq. 12) and eta (eq. 14). Under eq. 39 only the direction of ``g``
+      survives, ``-sign(1 + dV/dt / beta) grad V``: where the field falls fast
+      (``dV/dt / beta < -1``, a target coming closer) the pursuer turns and runs uphill.
+    * ``"gradient"``: plain descent of the wave field, eq. 37.
+
+    Parameters
+    ----------
+    wave_speed, damping : float
+        ``a`` (m/s) and ``gamma`` (1/s) of the wave field.
+    ode : {"lead", "paper", "gradient"}
+    lead_time : float
+        ``T`` of the lead ODE, seconds.
+    rho, epsilon : float
+        eq. 12-14 for ``ode="paper"``; ``rho`` is in units of ``|grad V|^2`` (1/m^2 with
+        ``C = 1``); ``epsilon <= 2 rho / 3`` is required for eta to be monotone.
+    """
+
+    def __init__(
+        self,
+        *,
+        wave_speed: float = 10.0,
+        damping: float = 2.0,
+        ode: WaveODE = "lead",
+        lead_time: float = 1.0,
+        rho: float = 1e-6,
+        epsilon: float = 5e-7,
+        **kwargs,
+    ) -> None:
+        super().__init__(**kwargs)
+        if ode not in ("lead", "paper", "gradient"):
+            raise ValueError(f"ode must be 'lead', 'paper' or 'gradient', got {ode!r}")
+        check_eta_parameters(rho, epsilon)
+        if not (np.isfinite(lead_time) and lead_time >= 0):
+            raise ValueError(f"lead_time must be finite and >= 0, got {lead_time!r}")
+        self.wave_speed, self.damping, self.ode = wave_speed, damping, ode
+        self.lead_time, self.rho, self.epsilon = lead_time, rho, epsilon
+        self.params.update(wave_speed=wave_speed, damping=damping, ode=ode)
+        if ode == "lead":
+            self.params["lead_time"] = lead_time
+        if ode == "paper":
+            self.params.update(rho=rho, epsilon=epsilon)
+
+    def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
+        return WaveField(
+            workspace,
+            wave_speed=self.wave_speed,
+            damping=self.damping,
+            boundary=self.boundary,
+            target_radius=radius,
+        )
+
+    def direction(self, sample: FieldSample) -> np.ndarray:
+        if self.ode == "paper":
+            return wave_ode(sample.gradient, sample.time_derivative, self.rho, self.epsilon)
+        if self.ode == "gradient":
+            return gradient_descent(sample.gradient)
+        return lead_descent(sample.gradient, sample.time_derivative_gradient, self.lead_time)
+
+
+class PurePursuit(ScriptedPolicy):
+    """The classic baseline: head straight at the nearest live evader (sliding along clutter)."""
+
+    team = "pursuer"
+
+    def _decide(self, view: SimView) -> np.ndarray:
+        targets = view.opponents(self.agent_id)
+        if len(targets) == 0:
+            return np.zeros(2)
+        d = targets - view.positions[self.index]
+        return normalise(d[np.argmin(np.hypot(d[:, 0], d[:, 1]))])
+
+
+# 8-connected free-cell graph per workspace (diagonals only where both side cells are free).
+_GRAPHS: weakref.WeakKeyDictionary[Workspace, tuple[csr_matrix, np.ndarray]] = (
+    weakref.WeakKeyDictionary()
+)
+_STEPS = [(0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0)] + [
+    (dy, dx, np.sqrt(2.0)) for dy in (1, -1) for dx in (1, -1)
+]
+
+
+def grid_graph(ws: Workspace) -> tuple[csr_matrix, np.ndarray]:
+    """Sparse graph of free cells (edge weight = centre distance in metres) and the grid index."""
+    if ws in _GRAPHS:
+        return _GRAPHS[ws]
+    free = ws.free
+    ny, nx = free.shape
+    index = np.full(free.shape, -1)
+    index[free] = np.arange(int(free.sum()))
+    rows, cols, w = [], [], []
+    for dy, dx, cost in _STEPS:
+        src = free.copy()
+        src &= np.roll(free, (-dy, -dx), axis=(0, 1))
+        if dy and dx:
+            src &= np.roll(free, -dy, axis=0) & np.roll(free, -dx, axis=1)
+        iy, ix = np.nonzero(src)
+        rows.append(index[iy, ix])
+        cols.append(index[iy + dy, ix + dx])
+        w.append(np.full(iy.size, cost * ws.cell_size))
+    n = int(free.sum())
+    graph = csr_matrix(
+        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+    _GRAPHS[ws] = (graph, index)
+    return graph, index
+
+
+class ShortestPathPursuer(ScriptedPolicy):
+    """Geodesic baseline: follow the shortest grid path (8-connected, Dijkstra) to the nearest
+    live evader, or head straight at it when the segment between them is free.
+
+    Distances are recomputed only when the evaders' cells change.
+    """
+
+    team = "pursuer"
+
+    def _setup(self, view: SimView) -> None:
+        self._graph, self._index = grid_graph(view.workspace)
+        self._key: tuple | None = None
+        self._dist: np.ndarray | None = None
+
+    def _line_of_sight(self, ws: Workspace, a: np.ndarray, b: np.ndarray) -> bool:
+        n = int(np.ceil(np.linalg.norm(b - a) / (0.25 * ws.cell_size))) + 1
+        pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+        return bool(ws.is_free(pts).all())
+
+    def _decide(self, view: SimView) -> np.ndarray:
+        ws = view.workspace
+        targets = view.opponents(self.agent_id)
+        if len(targets) == 0:
+            return np.zeros(2)
+        pos = view.positions[self.index]
+        for t in targets[np.argsort(np.hypot(*(targets - pos).T))]:
+            if self._line_of_sight(ws, pos, t):
+                return normalise(t - pos)
+        iy, ix = ws.cell_of(targets)
+        key = tuple(self._index[iy, ix].tolist())
+        if key != self._key:
+            self._dist = csgraph.dijkstra(self._graph, indices=list(key), min_only=True)
+            self._key = key
+        cy, cx = (int(v) for v in ws.cell_of(pos))
+        best, best_d = None, self._dist[self._index[cy, cx]]
+        if not np.isfinite(best_d):
+            return np.zeros(2)  # no path
+        for dy, dx, _ in _STEPS:
+            y, x = cy + dy, cx + dx
+            j = self._index[y, x]
+            if j < 0 or (
+                dy and dx and (self._index[cy + dy, cx] < 0 or self._index[cy, cx + dx] < 0)
+            ):
+                continue
+            if self._dist[j] < best_d:
+                best, best_d = (y, x), self._dist[j]
+        if best is None:
+            return normalise(targets[0] - pos)
+        xc, yc = ws.cell_centres
+        return normalise(np.array([xc[best[1]], yc[best[0]]]) - pos)
