@@ -90,5 +90,5 @@ def lead_descent(grad_v: np.ndarray, grad_dv_dt: np.ndarray, lead_time: float) -
 def normalise(g: np.ndarray) -> np.ndarray:
     """Eq. 39-40: ``g / |g|``; zero where ``|g|`` vanishes (no direction to follow)."""
     g = np.asarray(g, dtype=float)
-    n = np.sqrt(np.einsum("...k,...k->...", g, g))[..., None]
+    n = np.hypot(g[..., 0], g[..., 1])[..., None]  # no underflow for far-field gradients
     return np.divide(g, n, out=np.zeros_like(g), where=n > NORM_GUARD)

@@ -3,7 +3,8 @@
 The workspace, maps and fields stand alone (:mod:`pursuit_env.workspace`,
 :mod:`pursuit_env.maps`, :mod:`pursuit_env.fields`); :mod:`pursuit_env.pursuit_evasion_v0`
 is the PettingZoo env. Importing the package registers ``pursuit_env/PursuitEvasion-v0``
-with PettingZoo (both forms), skipping ids already registered.
+with PettingZoo (both forms) and the single-agent Gymnasium ids of
+:mod:`pursuit_env.single_agent`, skipping ids already registered.
 """
 
 from ._version import __version__
@@ -27,6 +28,9 @@ def _register() -> None:
     for kind, registry in registries.items():
         if PETTINGZOO_ID not in registry:
             pettingzoo.register(kind, PETTINGZOO_ID, entry_point=entry[kind])
+    from .single_agent import register_gym_ids
+
+    register_gym_ids()
 
 
 _register()

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
+
+import numpy as np
 
 from .workspace import Workspace
 
@@ -34,12 +37,18 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
 
 
 def _count(name: str, value: Any, lo: int = 1, hi: int = 64) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+    if (
+        isinstance(value, bool | np.bool_)
+        or not isinstance(value, numbers.Integral)
+        or not lo <= value <= hi
+    ):
         raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
-    return value
+    return int(value)
 
 
 def _speeds(name: str, value: Any, n: int) -> tuple[float, ...]:
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
     if isinstance(value, Sequence) and not isinstance(value, str):
         if len(value) != n:
             raise ValueError(
@@ -106,8 +115,8 @@ class EnvConfig:
                 "map_options apply to preset names only; the Workspace is already built"
             )
         set_("map_options", dict(self.map_options))
-        _count("n_pursuers", self.n_pursuers)
-        _count("n_evaders", self.n_evaders)
+        set_("n_pursuers", _count("n_pursuers", self.n_pursuers))
+        set_("n_evaders", _count("n_evaders", self.n_evaders))
         set_("pursuer_speed", _speeds("pursuer_speed", self.pursuer_speed, self.n_pursuers))
         set_("evader_speed", _speeds("evader_speed", self.evader_speed, self.n_evaders))
         set_("dt", _positive("dt", self.dt))
@@ -121,7 +130,7 @@ class EnvConfig:
             raise ValueError(
                 f"terminate_on_capture must be a bool, got {self.terminate_on_capture!r}"
             )
-        _count("n_rays", self.n_rays, 0, 360)
+        set_("n_rays", _count("n_rays", self.n_rays, 0, 360))
         set_("ray_range", _positive("ray_range", self.ray_range))
         set_("reward_alive", _positive("reward_alive", self.reward_alive, allow_zero=True))
         set_("capture_penalty", _positive("capture_penalty", self.capture_penalty, allow_zero=True))

@@ -173,6 +173,9 @@ class PursuitEvasionEnv(ParallelEnv):
             u = u.astype(float)
             if not np.isfinite(u).all():
                 raise ValueError(f"action of {a} must be finite, got {u.tolist()}")
+            big = np.abs(u).max()
+            if big > 1.0:  # rescale first: hypot of huge finite values overflows to inf
+                u = u / big
             norm = math.hypot(u[0], u[1])
             out[i] = u / norm if norm > 1.0 else u
         return out

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,9 +23,9 @@ class Episode:
     times : (T + 1,) array
         Seconds, from 0.
     positions : (T + 1, N, 2) array
-        Metres; NaN once an agent has left the episode.
+        Metres; NaN after the step in which an agent left the episode.
     distances : (T + 1, n_pursuers, n_evaders) array
-        Pursuer-evader distances, NaN once either has left.
+        Pursuer-evader distances, NaN after either has left.
     capture_times : dict
         Evader id -> seconds of its (first) capture, or None.
     capture_time : float or None
@@ -84,7 +84,7 @@ def run_episode(
     *,
     options: dict | None = None,
     max_steps: int | None = None,
-    frames: list | None = None,
+    on_step: Callable[[Any], None] | None = None,
 ) -> Episode:
     """Play one episode of a parallel env with one policy per agent.
 
@@ -101,8 +101,8 @@ def run_episode(
         Passed to ``env.reset`` (e.g. ``{"starts": {...}}``).
     max_steps
         Stop earlier than the env's truncation.
-    frames
-        If a list is given and the env renders ``rgb_array``, a frame per step is appended.
+    on_step
+        Called with the env after the reset and after every step (to draw frames, log).
     """
     core = _core(env)
     missing = [a for a in core.possible_agents if a not in policies]
@@ -116,14 +116,15 @@ def run_episode(
     positions = [core.sim.positions.copy()]
     distances = [core.sim.distances().copy()]
     no_path = any(info["no_path"] for info in infos.values())
-    if frames is not None and core.render_mode == "rgb_array":
-        frames.append(core.render())
+    if on_step is not None:
+        on_step(env)
     steps = 0
     while env.agents and (max_steps is None or steps < max_steps):
+        acting = set(env.agents)
         actions = {a: policies[a].act(obs[a]) for a in env.agents}
         obs, _, _, _, infos = env.step(actions)
         steps += 1
-        live = np.array([a in env.agents for a in ids])
+        live = np.array([a in acting for a in ids])  # an agent's last step is still recorded
         pos = core.sim.positions.copy()
         pos[~live] = np.nan
         positions.append(pos)
@@ -131,8 +132,8 @@ def run_episode(
         d[~live[:n_p], :] = np.nan
         d[:, ~live[n_p:]] = np.nan
         distances.append(d)
-        if frames is not None and core.render_mode == "rgb_array":
-            frames.append(core.render())
+        if on_step is not None:
+            on_step(env)
     positions_arr = np.array(positions)
     seen = np.isfinite(positions_arr).all(axis=-1)
     entered = bool((~core.workspace.is_free(positions_arr[seen])).any())

@@ -38,7 +38,8 @@ class WaveField(TimeSteppedField):
     wave_speed : float
         ``a`` of eq. 3, in m/s.
     damping : float
-        ``gamma`` in 1/s, >= 0.
+        ``gamma`` in 1/s, >= 0. The default 12 is the wave pursuer's (chosen by
+        ``scripts/sweep_wave.py``; see :class:`agents.WavePursuer`).
     cfl : float
         Substep as a fraction of the CFL bound, in (0, 1].
     substeps : int, optional
@@ -50,7 +51,7 @@ class WaveField(TimeSteppedField):
         workspace: Workspace,
         *,
         wave_speed: float = 10.0,
-        damping: float = 2.0,
+        damping: float = 12.0,
         boundary: Boundary = "dirichlet",
         C: float = 1.0,
         target_radius: float = 0.5,

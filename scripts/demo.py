@@ -1,0 +1,122 @@
+"""Demo episode: the wave-potential pursuer against the harmonic evader in clutter.
+
+Plays ``WavePursuer`` (eq. 3 field, default ODE) against ``HarmonicEvader`` (safe
+distance 4 m) on the ``cluttered`` map at equal speeds, prints the outcome (captured or
+not, when, minimum and mean distance) and writes a GIF of the episode over the
+pursuer's own wave potential and a PNG of the trajectories with the distance over time.
+
+Run:  python scripts/demo.py [--seed 0] [--out-dir .] [--no-gif] [--evader-speed 1.0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import agents
+from pursuit_env import pursuit_evasion_v0
+from pursuit_env.render import FrameRenderer, save_animation
+from pursuit_env.rollout import Episode, run_episode
+
+
+def plot(ep: Episode, env, u_final: np.ndarray, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ws = env.unwrapped.workspace
+    fig, (ax, bx) = plt.subplots(
+        1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1.1, 1]}, constrained_layout=True
+    )
+    extent = (0, ws.width, 0, ws.height)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lg = np.log10(np.where(u_final > 0, u_final, np.nan))
+    im = ax.imshow(
+        np.ma.masked_where(ws.occupancy, lg), origin="lower", extent=extent, cmap="viridis"
+    )
+    ax.imshow(
+        np.where(ws.occupancy, 1.0, np.nan),
+        origin="lower",
+        extent=extent,
+        cmap="Greys",
+        vmin=0,
+        vmax=1.2,
+    )
+    for i, (aid, colour) in enumerate(zip(ep.agent_ids, ("tab:red", "tab:blue"), strict=False)):
+        xy = ep.positions[:, i]
+        ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.8, label=aid)
+        ax.plot(*xy[0], "o", color=colour, ms=7)
+        last = xy[np.isfinite(xy).all(axis=1)][-1]
+        ax.plot(*last, "X", color=colour, ms=9, mec="w")
+    fig.colorbar(im, ax=ax, label="log10 (C - V), pursuer's wave field at the end", shrink=0.8)
+    ax.set(xlabel="x (m)", ylabel="y (m)", title="Trajectories (o start, X end)")
+    ax.legend(loc="upper right", fontsize=8)
+    d = ep.min_distance
+    bx.plot(ep.times, d, "k-")
+    bx.axhline(env.unwrapped.config.capture_radius, color="tab:red", ls=":", label="capture radius")
+    bx.axhline(4.0, color="tab:blue", ls="--", label="evader's safe distance (4 m)")
+    bx.set(xlabel="time (s)", ylabel="relative distance (m)", title="Pursuer-evader distance")
+    bx.legend(fontsize=8)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out-dir", default=".", help="where demo.png and demo.gif go")
+    ap.add_argument("--no-gif", action="store_true", help="skip the GIF (faster)")
+    ap.add_argument("--evader-speed", type=float, default=1.0, help="m/s (the pursuer runs 1 m/s)")
+    ap.add_argument("--max-cycles", type=int, default=500)
+    args = ap.parse_args(argv)
+    out = Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    env = pursuit_evasion_v0.parallel_env(
+        map="cluttered", evader_speed=args.evader_speed, max_cycles=args.max_cycles
+    )
+    pursuer, evader = agents.WavePursuer(), agents.HarmonicEvader()
+    renderer = FrameRenderer(env.workspace, target_pixels=384, trail=120)
+    frames: list[np.ndarray] = []
+
+    def record(e) -> None:
+        view = e.unwrapped.view()
+        renderer.record(view)
+        if not args.no_gif and view.step_count % 2 == 0:
+            u = pursuer.field.u if pursuer.field is not None and view.step_count else None
+            frames.append(renderer.frame(view, u))
+
+    ep = run_episode(
+        env, {"pursuer_0": pursuer, "evader_0": evader}, seed=args.seed, on_step=record
+    )
+    d = ep.min_distance
+    caught = ep.capture_time is not None
+    print(f"map: {env.workspace}")
+    print(
+        f"pursuer_0: {pursuer!r}, 1.0 m/s   evader_0: {evader!r}, {args.evader_speed} m/s   seed {args.seed}"
+    )
+    outcome = (
+        f"captured at t = {ep.capture_time:.1f} s"
+        if caught
+        else f"not captured in {ep.times[-1]:.0f} s"
+    )
+    print(
+        f"result: {outcome}; distance min {np.nanmin(d):.2f} m, mean {np.nanmean(d):.2f} m; "
+        f"entered clutter: {ep.entered_clutter}"
+    )
+    plot(ep, env, pursuer.field.u, out / "demo.png")
+    print(f"wrote {out / 'demo.png'}")
+    if frames:
+        save_animation(frames, out / "demo.gif", fps=15)
+        print(f"wrote {out / 'demo.gif'} ({len(frames)} frames)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
