@@ -2,8 +2,9 @@
 
 Plays ``WavePursuer`` (eq. 3 field, default ODE) against ``HarmonicEvader`` (safe
 distance 4 m) on the ``cluttered`` map at equal speeds, prints the outcome (captured or
-not, when, minimum and mean distance) and writes a GIF of the episode over the
-pursuer's own wave potential and a PNG of the trajectories with the distance over time.
+not, when, minimum and mean distance) and writes ``demo.png`` (the trajectories over the
+pursuer's wave potential, and the distance over time), ``demo.gif`` (the episode over
+the pursuer's own wave potential) and ``demo_frame.png`` (its middle frame).
 
 Run:  python scripts/demo.py [--seed 0] [--out-dir .] [--no-gif] [--evader-speed 1.0]
 """
@@ -114,7 +115,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {out / 'demo.png'}")
     if frames:
         save_animation(frames, out / "demo.gif", fps=15)
-        print(f"wrote {out / 'demo.gif'} ({len(frames)} frames)")
+        from PIL import Image
+
+        Image.fromarray(frames[len(frames) // 2]).save(out / "demo_frame.png")
+        print(f"wrote {out / 'demo.gif'} ({len(frames)} frames) and {out / 'demo_frame.png'}")
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def load_script(name: str):
     spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # dataclasses and worker processes look modules up by name
     spec.loader.exec_module(mod)
     return mod
 
@@ -49,3 +51,49 @@ def test_readme_quick_start_matches_ci():
     assert "pip install torch==2.13.0" in quick[1] and "torch==2.13.0" in ci
     assert 'pip install -q -e ".[viz,train,dev]"' in ci and '".[viz,train,dev]"' in quick[1]
     assert ci.rstrip().endswith("python -m pytest")
+
+
+def test_demo_prints_outcome_and_writes_png_and_gif(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    assert load_script("demo").main(["--out-dir", str(tmp_path), "--max-cycles", "40"]) == 0
+    out = capsys.readouterr().out
+    assert "result:" in out and ("captured at" in out or "not captured" in out)
+    assert (tmp_path / "demo.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "demo.gif").read_bytes()[:6] == b"GIF89a"
+
+
+def test_benchmark_tables_do_not_depend_on_the_number_of_processes(tmp_path):
+    bench = load_script("benchmark")
+    args = [
+        "--pursuers",
+        "HarmonicPursuer",
+        "PurePursuit",
+        "--evaders",
+        "RandomEvader",
+        "--maps",
+        "open",
+        "--seeds",
+        "2",
+        "--max-cycles",
+        "60",
+        "--no-plot",
+    ]
+    assert bench.main([*args, "--processes", "1", "--out-dir", str(tmp_path / "a")]) == 0
+    assert bench.main([*args, "--processes", "2", "--out-dir", str(tmp_path / "b")]) == 0
+    a = (tmp_path / "a" / "summary.md").read_text()
+    assert a == (tmp_path / "b" / "summary.md").read_text()
+    assert (tmp_path / "a" / "episodes.csv").read_text() == (
+        tmp_path / "b" / "episodes.csv"
+    ).read_text()
+    assert a.count("\n") == 4  # header, rule, two rows
+
+
+def test_benchmark_spec_parsing():
+    bench = load_script("benchmark")
+    assert bench.parse_spec("LinearTarget:speed=0.4,heading=2") == (
+        "LinearTarget",
+        {"speed": 0.4, "heading": 2},
+    )
+    assert bench.parse_spec("WavePursuer:ode=paper") == ("WavePursuer", {"ode": "paper"})
+    with pytest.raises(ValueError, match="key=value"):
+        bench.parse_spec("WavePursuer:paper")

@@ -367,3 +367,47 @@ def test_bad_targets_and_steps():
         HarmonicField(ws).reset([3.0, 3.0], start=[4.0, 4.0])
     with pytest.raises(TypeError, match="Workspace"):
         HarmonicField("open")
+
+
+def test_neumann_walls_carry_no_flux():
+    """BVP-2: everything the target disc emits enters the pinned start; nothing leaks
+    through the walls. With Dirichlet walls the walls absorb part of it."""
+    ws = make_map("cluttered", seed=4)
+    t, s = ws.random_free_points(np.random.default_rng(2), 2)
+
+    def fluxes(boundary):
+        f = HarmonicField(ws, boundary=boundary).reset(
+            t, start=s if boundary == "neumann" else None
+        )
+        u = f.u
+        op = f.operator
+        # net outflow of every unknown cell: (A U)_i, from the stencil with the field's own degree
+        au = op.deg * u
+        au[1:-1, 1:-1] -= u[2:, 1:-1] + u[:-2, 1:-1] + u[1:-1, 2:] + u[1:-1, :-2]
+        au[~op.unknown] = 0.0
+        flat, _ = f._sink(op.unknown)
+        disc = np.zeros(ws.shape, bool)
+        disc.ravel()[flat] = True
+        emitted = au[disc].sum()
+        elsewhere = au[op.unknown & ~disc]
+        return emitted, elsewhere, u
+
+    emitted, elsewhere, u = fluxes("neumann")
+    iy, ix = ws.cell_of(s)
+    into_pin = u[iy - 1 : iy + 2, ix - 1 : ix + 2][
+        [0, 1, 1, 2], [1, 0, 2, 1]
+    ].sum()  # neighbours of the pin
+    assert np.abs(elsewhere).max() < 1e-12 * emitted  # harmonic away from the disc
+    assert into_pin == pytest.approx(emitted, rel=1e-9)  # all of it reaches the start
+    emitted_d, _, u_d = fluxes("dirichlet")
+    wall_in = (
+        u_d
+        * (
+            4
+            - np.roll(~ws.occupancy, 1, 0)
+            - np.roll(~ws.occupancy, -1, 0)
+            - np.roll(~ws.occupancy, 1, 1)
+            - np.roll(~ws.occupancy, -1, 1)
+        )
+    )[ws.free].sum()
+    assert wall_in == pytest.approx(emitted_d, rel=1e-9)  # Dirichlet: the walls take it all
