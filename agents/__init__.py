@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from .base import Policy, ScriptedPolicy
-from .evaders import HarmonicEvader, RandomEvader, StraightFlee
+from .evaders import CounterEvader, HarmonicEvader, RandomEvader, StraightFlee
 from .pursuers import (
     DiffusionPursuer,
     HarmonicPursuer,
@@ -21,6 +21,7 @@ from .targets import LinearTarget, SinusoidalTarget, StationaryTarget
 
 __all__ = [
     "POLICIES",
+    "CounterEvader",
     "DiffusionPursuer",
     "HarmonicEvader",
     "HarmonicPursuer",
@@ -49,6 +50,7 @@ POLICIES: dict[str, type[Policy]] = {
         HarmonicEvader,
         RandomEvader,
         StraightFlee,
+        CounterEvader,
         StationaryTarget,
         LinearTarget,
         SinusoidalTarget,

@@ -25,7 +25,7 @@ from pursuit_env.sim import SimView
 from .base import ScriptedPolicy
 from .controllers import normalise
 
-__all__ = ["HarmonicEvader", "RandomEvader", "StraightFlee"]
+__all__ = ["CounterEvader", "HarmonicEvader", "RandomEvader", "StraightFlee"]
 
 
 def _positive(name: str, value: float) -> float:
@@ -188,3 +188,56 @@ class StraightFlee(ScriptedPolicy):
             return np.zeros(2)
         d = view.positions[self.index] - pursuers
         return normalise(d[np.argmin(np.hypot(d[:, 0], d[:, 1]))])
+
+
+class CounterEvader(ScriptedPolicy):
+    """Moves against the nearest pursuer's motion along one axis (the target of Fig. 11).
+
+    The paper explains the Laplace pursuer's paralysis by a target that, "once [it]
+    observes a move of the tracker, quickly repositions itself" so that the opposite
+    direction becomes the shorter way. This evader does that: its velocity along the unit
+    ``axis`` (angle ``axis_heading``) is ``-gain`` times the pursuer's velocity along it
+    (relative to the pursuer's top speed, scaled to its own), plus a constant ``drift``.
+
+    Parameters
+    ----------
+    axis_heading : float
+        Radians from +x of the axis along which it counters.
+    gain : float
+        Fraction of its top speed at which it counters a full-speed pursuer move.
+    drift_heading, drift_speed : float
+        A constant extra velocity (radians; m/s).
+    """
+
+    team = "evader"
+
+    def __init__(
+        self,
+        *,
+        axis_heading: float = 0.0,
+        gain: float = 1.0,
+        drift_heading: float = 0.0,
+        drift_speed: float = 0.0,
+    ) -> None:
+        for name, v in (("axis_heading", axis_heading), ("drift_heading", drift_heading)):
+            if not np.isfinite(v):
+                raise ValueError(f"{name} must be finite (radians), got {v!r}")
+        if not (np.isfinite(gain) and gain >= 0):
+            raise ValueError(f"gain must be finite and >= 0, got {gain!r}")
+        if not (np.isfinite(drift_speed) and drift_speed >= 0):
+            raise ValueError(f"drift_speed must be finite and >= 0 (m/s), got {drift_speed!r}")
+        self.axis = np.array([np.cos(axis_heading), np.sin(axis_heading)])
+        self.drift = drift_speed * np.array([np.cos(drift_heading), np.sin(drift_heading)])
+        self.gain = float(gain)
+        self.params = {"axis_heading": axis_heading, "gain": gain, "drift_speed": drift_speed}
+
+    def _decide(self, view: SimView) -> np.ndarray:
+        rows = view.pursuer_rows
+        pos = view.positions[rows][view.active[rows]]
+        if len(pos) == 0:
+            return self.drift / view.speeds[self.index]
+        i = int(np.argmin(np.hypot(*(pos - view.positions[self.index]).T)))
+        vel = view.velocities[rows][view.active[rows]][i]
+        vmax = view.speeds[rows][view.active[rows]][i]
+        counter = -self.gain * (vel @ self.axis) / vmax * self.axis
+        return counter + self.drift / view.speeds[self.index]

@@ -107,3 +107,25 @@ def test_straight_flee_runs_directly_away():
     )
     ep = run_episode(env, {"pursuer_0": A.StationaryTarget(), "evader_0": A.StraightFlee()}, seed=0)
     np.testing.assert_allclose(ep.positions[-1, 1], [11.0, 10.0], atol=1e-9)
+
+
+def test_counter_evader_moves_against_the_pursuer():
+    env = pursuit_evasion_v0.parallel_env(
+        map="open",
+        max_cycles=10,
+        min_start_distance=0.0,
+        evader_speed=2.0,
+        starts={"pursuer_0": (5.0, 10.0), "evader_0": (12.0, 10.0)},
+    )
+    ep = run_episode(
+        env,
+        {
+            "pursuer_0": A.LinearTarget(speed=1.0),
+            "evader_0": A.CounterEvader(gain=1.0, drift_heading=np.pi / 2, drift_speed=0.2),
+        },
+        seed=0,
+    )
+    v = np.diff(ep.positions[:, 1], axis=0) / ep.dt
+    # after the pursuer's first move (+x at top speed), the evader runs -x at its top speed 2 m/s
+    np.testing.assert_allclose(v[2:, 0], -2.0 / np.hypot(1.0, 0.1), rtol=1e-6)
+    assert np.all(v[2:, 1] > 0)
