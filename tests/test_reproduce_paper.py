@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from test_scripts import load_script
 
 from pursuit_env.rollout import Episode
-from test_scripts import load_script
 
 rp = load_script("reproduce_paper")
 
