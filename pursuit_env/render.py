@@ -18,7 +18,7 @@ import numpy as np
 
 from .sim import SimView
 
-__all__ = ["FrameRenderer", "HumanWindow", "save_animation"]
+__all__ = ["FrameRenderer", "HumanWindow", "plot_potential", "save_animation"]
 
 # A perceptually ordered dark-blue -> green -> yellow ramp (viridis-like anchors).
 _RAMP = np.array(
@@ -189,3 +189,22 @@ def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20
         imageio.mimsave(path, list(frames), fps=fps)
         return path
     raise ValueError(f"unknown animation type {path.suffix!r}; allowed: .gif, .mp4")
+
+
+def plot_potential(ax, workspace, u: np.ndarray, vmin: float | None = None):
+    """Draw ``log10 u`` (``u = C - V``) over the free cells and the clutter in grey on a
+    matplotlib axis, in metres; returns the image for a colour bar."""
+    extent = (0, workspace.width, 0, workspace.height)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lg = np.log10(np.where(u > 0, u, np.nan))
+    lg = np.ma.masked_where(workspace.occupancy | ~np.isfinite(lg), lg)
+    im = ax.imshow(lg, origin="lower", extent=extent, cmap="viridis", vmin=vmin, vmax=0)
+    ax.imshow(
+        np.where(workspace.occupancy, 1.0, np.nan),
+        origin="lower",
+        extent=extent,
+        cmap="Greys",
+        vmin=0,
+        vmax=1.2,
+    )
+    return im

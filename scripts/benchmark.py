@@ -33,6 +33,7 @@ import numpy as np
 
 import agents
 from pursuit_env import pursuit_evasion_v0
+from pursuit_env.analysis import wilson_interval
 from pursuit_env.rollout import run_episode
 
 
@@ -112,17 +113,6 @@ def play(job: Job) -> Result:
     )
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
-
-
 def summarise(results: list[Result]) -> list[dict]:
     keys = []
     for r in results:
@@ -133,7 +123,7 @@ def summarise(results: list[Result]) -> list[dict]:
     for k in keys:
         rs = [r for r in results if (r.pursuer, r.evader, r.map, r.speed_ratio) == k]
         caps = [r.capture_time for r in rs if r.captured]
-        lo, hi = wilson(len(caps), len(rs))
+        lo, hi = wilson_interval(len(caps), len(rs))
         rows.append(
             {
                 "pursuer": k[0],

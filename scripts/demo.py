@@ -19,7 +19,7 @@ import numpy as np
 
 import agents
 from pursuit_env import pursuit_evasion_v0
-from pursuit_env.render import FrameRenderer, save_animation
+from pursuit_env.render import FrameRenderer, plot_potential, save_animation
 from pursuit_env.rollout import Episode, run_episode
 
 
@@ -33,20 +33,7 @@ def plot(ep: Episode, env, u_final: np.ndarray, out: Path) -> None:
     fig, (ax, bx) = plt.subplots(
         1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1.1, 1]}, constrained_layout=True
     )
-    extent = (0, ws.width, 0, ws.height)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lg = np.log10(np.where(u_final > 0, u_final, np.nan))
-    im = ax.imshow(
-        np.ma.masked_where(ws.occupancy, lg), origin="lower", extent=extent, cmap="viridis"
-    )
-    ax.imshow(
-        np.where(ws.occupancy, 1.0, np.nan),
-        origin="lower",
-        extent=extent,
-        cmap="Greys",
-        vmin=0,
-        vmax=1.2,
-    )
+    im = plot_potential(ax, ws, u_final)
     for i, (aid, colour) in enumerate(zip(ep.agent_ids, ("tab:red", "tab:blue"), strict=False)):
         xy = ep.positions[:, i]
         ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.8, label=aid)

@@ -16,6 +16,7 @@ import numpy as np
 
 from pursuit_env.fields import HarmonicField
 from pursuit_env.maps import make_map
+from pursuit_env.render import plot_potential
 
 
 def descend(field: HarmonicField, start: np.ndarray, speed: float, dt: float, max_steps: int):
@@ -40,26 +41,8 @@ def plot(field: HarmonicField, path: np.ndarray, out: str) -> None:
     import matplotlib.pyplot as plt
 
     ws = field.workspace
-    u = np.ma.masked_where(ws.occupancy, field.u)
-    extent = (0, ws.width, 0, ws.height)
     fig, ax = plt.subplots(figsize=(10, 4), constrained_layout=True)
-    with np.errstate(divide="ignore"):
-        im = ax.imshow(
-            np.log10(u),
-            origin="lower",
-            extent=extent,
-            cmap="viridis",
-            vmin=np.floor(np.log10(u.min())),
-            vmax=0,
-        )
-    ax.imshow(
-        np.where(ws.occupancy, 1.0, np.nan),
-        origin="lower",
-        extent=extent,
-        cmap="Greys",
-        vmin=0,
-        vmax=1.2,
-    )
+    im = plot_potential(ax, ws, field.u, vmin=np.floor(np.log10(field.u[ws.free].min())))
     ax.plot(path[:, 0], path[:, 1], "w-", lw=2, label="descent path (eq. 37, 39)")
     ax.plot(*path[0], "wo", ms=7, label="start")
     ax.plot(*field.targets[0], "r*", ms=14, label="target (V = 0)")

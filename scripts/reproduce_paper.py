@@ -50,6 +50,7 @@ from scipy import stats
 
 import agents
 from pursuit_env import pursuit_evasion_v0
+from pursuit_env.analysis import bootstrap_mean_ci, wilson_interval
 from pursuit_env.rollout import Episode, run_episode
 
 LOCK_RADIUS = 1.5  # the paper's "one and a half meter or less" (Fig. 17)
@@ -123,26 +124,8 @@ def play_all(runs: list[Run], processes: int) -> list[Episode]:
 # ----------------------------------------------------------------------------- statistics
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
-
-
-def mean_ci(x, seed: int = 0, n_boot: int = 2000) -> tuple[float, float, float]:
-    """Mean and a bootstrap 95% interval (NaNs dropped)."""
-    x = np.asarray([v for v in x if v is not None and np.isfinite(v)], dtype=float)
-    if x.size == 0:
-        return (math.nan, math.nan, math.nan)
-    if x.size == 1:
-        return (float(x[0]), float(x[0]), float(x[0]))
-    rng = np.random.default_rng(seed)
-    boots = rng.choice(x, size=(n_boot, x.size)).mean(axis=1)
-    return (float(x.mean()), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5)))
+wilson = wilson_interval
+mean_ci = bootstrap_mean_ci
 
 
 def fmt_ci(m: tuple[float, float, float], unit: str = "", digits: int = 2) -> str:
@@ -281,6 +264,38 @@ def kw(**k) -> tuple:
     return tuple(sorted(k.items()))
 
 
+def a_run(ctx: Context, pursuer: str, pursuer_kw: tuple, target: str, seed: int) -> Run:
+    """An episode of scenario A: corridor room, target top speed 2 m/s, terminate on capture."""
+    tcls, tkw = A_TARGETS[target]
+    return Run(
+        pursuer, pursuer_kw, tcls, tkw, "corridor_room", 2.0, ctx.max_cycles, True, seed, "corridor"
+    )
+
+
+def b_run(
+    ctx: Context,
+    pursuer: str,
+    pursuer_kw: tuple,
+    evader: str,
+    evader_kw: tuple,
+    speed: float,
+    seed: int,
+) -> Run:
+    """An episode of scenarios B-D: cluttered map, random starts, no termination on capture."""
+    return Run(
+        pursuer,
+        pursuer_kw,
+        evader,
+        evader_kw,
+        "cluttered",
+        speed,
+        ctx.max_cycles,
+        False,
+        seed,
+        "random",
+    )
+
+
 A_TARGETS = {
     "stationary": ("StationaryTarget", kw()),
     "linear": ("LinearTarget", kw(heading=0.0, speed=0.5)),
@@ -300,23 +315,9 @@ A_PURSUERS = {"Laplace": "HarmonicPursuer", "Diffusion": "DiffusionPursuer", "Wa
 
 def scenario_a(ctx: Context) -> tuple[list[Claim], dict]:
     runs = {
-        (p, t): [
-            Run(
-                cls,
-                ctx.wave_kw if p == "Wave" else kw(),
-                tcls,
-                tkw,
-                "corridor_room",
-                2.0,
-                ctx.max_cycles,
-                True,
-                s,
-                "corridor",
-            )
-            for s in ctx.seeds
-        ]
+        (p, t): [a_run(ctx, cls, ctx.wave_kw if p == "Wave" else kw(), t, s) for s in ctx.seeds]
         for p, cls in A_PURSUERS.items()
-        for t, (tcls, tkw) in A_TARGETS.items()
+        for t in A_TARGETS
     }
     keys = list(runs)
     flat = [r for k in keys for r in runs[k]]
@@ -421,18 +422,7 @@ def scenario_a(ctx: Context) -> tuple[list[Claim], dict]:
 def scenario_b(ctx: Context) -> tuple[list[Claim], dict, dict]:
     combos = [(p, v) for p in ("HarmonicPursuer", "WavePursuer") for v in (0.95, 1.05)]
     flat = [
-        Run(
-            p,
-            ctx.wave_kw if p == "WavePursuer" else kw(),
-            "HarmonicEvader",
-            kw(),
-            "cluttered",
-            v,
-            ctx.max_cycles,
-            False,
-            s,
-            "random",
-        )
+        b_run(ctx, p, ctx.wave_kw if p == "WavePursuer" else kw(), "HarmonicEvader", kw(), v, s)
         for p, v in combos
         for s in ctx.seeds
     ]
@@ -541,18 +531,7 @@ def scenario_c(ctx: Context, b_res: dict) -> list[Claim]:
 
 def scenario_d(ctx: Context) -> tuple[list[Claim], list[Episode]]:
     flat = [
-        Run(
-            "WavePursuer",
-            ctx.wave_kw,
-            "RandomEvader",
-            kw(risk_level=0.6),
-            "cluttered",
-            1.2,
-            ctx.max_cycles,
-            False,
-            s,
-            "random",
-        )
+        b_run(ctx, "WavePursuer", ctx.wave_kw, "RandomEvader", kw(risk_level=0.6), 1.2, s)
         for s in ctx.seeds
     ]
     eps = play_all(flat, ctx.processes)
@@ -581,41 +560,12 @@ def scenario_d(ctx: Context) -> tuple[list[Claim], list[Episode]]:
 
 def sensitivity(ctx: Context, grid: list[tuple[float, float]]) -> dict:
     """Claim A's oscillating-target capture rate and claim B's 1.05 lock rate per (a, gamma)."""
-    tcls, tkw = A_TARGETS["oscillating"]
     out = {}
     runs = []
     for a, g in grid:
         wkw = kw(wave_speed=a, damping=g)
-        runs += [
-            Run(
-                "WavePursuer",
-                wkw,
-                tcls,
-                tkw,
-                "corridor_room",
-                2.0,
-                ctx.max_cycles,
-                True,
-                s,
-                "corridor",
-            )
-            for s in ctx.seeds
-        ]
-        runs += [
-            Run(
-                "WavePursuer",
-                wkw,
-                "HarmonicEvader",
-                kw(),
-                "cluttered",
-                1.05,
-                ctx.max_cycles,
-                False,
-                s,
-                "random",
-            )
-            for s in ctx.seeds
-        ]
+        runs += [a_run(ctx, "WavePursuer", wkw, "oscillating", s) for s in ctx.seeds]
+        runs += [b_run(ctx, "WavePursuer", wkw, "HarmonicEvader", kw(), 1.05, s) for s in ctx.seeds]
     eps = play_all(runs, ctx.processes)
     n = len(ctx.seeds)
     for i, (a, g) in enumerate(grid):
