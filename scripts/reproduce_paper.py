@@ -206,11 +206,18 @@ def curvature(xy: np.ndarray, dt: float, smooth: int = 5) -> np.ndarray:
     return np.nan_to_num(kappa)
 
 
-def curvature_drop_correlation(ep: Episode, seed: int, n_perm: int = 500) -> tuple[float, float]:
-    """Spearman correlation of the evader's curvature with the drop rate of the distance
-    (``-dd/dt``, over 1 s), and a circular-shift permutation p-value (one-sided, > 0).
+def curvature_drop_correlation(
+    ep: Episode, seed: int, n_perm: int = 500, moving_only: bool = True
+) -> tuple[float, float]:
+    """Spearman correlation of the evader's curvature with the drop of the distance over
+    the next second (``d(t) - d(t + 1 s)``), and a circular-shift permutation p-value
+    (one-sided, > 0). Circular shifts keep each series' autocorrelation, unlike shuffles.
 
-    Circular shifts keep each series' own autocorrelation, unlike shuffling samples.
+    With ``moving_only`` (the statistic the verdict uses) only samples where the evader
+    moves (speed > 0.05 m/s) count: curvature is undefined at rest, and the harmonic
+    evader rests exactly while a far pursuer closes in, which would tie "zero curvature"
+    to "distance falling" by construction. ``moving_only=False`` (rest counted as zero
+    curvature) is reported beside it.
     """
     d = distance(ep)
     ok = np.isfinite(d)
@@ -220,17 +227,19 @@ def curvature_drop_correlation(ep: Episode, seed: int, n_perm: int = 500) -> tup
     drop = np.zeros_like(d)
     drop[:-lag] = d[:-lag] - d[lag:]
     kappa = curvature(xy, ep.dt)
-    n = len(d) - lag
-    if n < 20 or np.ptp(kappa[:n]) == 0:
+    speed = np.zeros(len(d))
+    speed[1:] = np.hypot(*np.diff(xy, axis=0).T) / ep.dt
+    keep = np.arange(len(d)) < len(d) - lag
+    if moving_only:
+        keep &= speed > 0.05
+    a, b = kappa[keep], drop[keep]
+    n = a.size
+    if n < 20 or np.ptp(a) == 0 or np.ptp(b) == 0:
         return (math.nan, math.nan)
-    a, b = kappa[:n], drop[:n]
     r = stats.spearmanr(a, b).statistic
     rng = np.random.default_rng(seed)
-    shifts = (
-        rng.integers(lag * 5, n - lag * 5, size=n_perm)
-        if n > 10 * lag + 1
-        else rng.integers(1, n, n_perm)
-    )
+    lo = min(lag * 5, n // 4)
+    shifts = rng.integers(max(lo, 1), n - max(lo, 1), size=n_perm)
     null = np.array([stats.spearmanr(np.roll(a, s), b).statistic for s in shifts])
     p = (1 + np.sum(null >= r)) / (1 + n_perm)
     return (float(r), float(p))
@@ -507,20 +516,26 @@ def scenario_b(ctx: Context) -> tuple[list[Claim], dict, dict]:
 def scenario_c(ctx: Context, b_res: dict) -> list[Claim]:
     eps = b_res[("WavePursuer", 1.05)]
     rs = [curvature_drop_correlation(e, seed=s) for e, s in zip(eps, ctx.seeds, strict=True)]
+    rs_all = [
+        curvature_drop_correlation(e, seed=s, moving_only=False)
+        for e, s in zip(eps, ctx.seeds, strict=True)
+    ]
     r = [x[0] for x in rs if np.isfinite(x[0])]
     ps = [x[1] for x in rs if np.isfinite(x[1])]
+    r_all = [x[0] for x in rs_all if np.isfinite(x[0])]
     fisher = float(stats.combine_pvalues(ps, method="fisher").pvalue) if ps else math.nan
     c = Claim(
         "C",
         "18",
         "Sudden drops in relative distance coincide with peaks in the evader path's curvature (wave pursuer, 1.05).",
-        "the mean per-episode Spearman correlation between curvature and the 1-s distance drop is positive with a "
-        "bootstrap 95% interval above 0, and the per-episode circular-shift permutation p-values combine "
-        "(Fisher) to p < 0.05",
+        "over samples where the evader moves, the mean per-episode Spearman correlation between curvature and "
+        "the distance drop over the next second is positive with a bootstrap 95% interval above 0, and the "
+        "per-episode circular-shift permutation p-values combine (Fisher) to p < 0.05",
         {
-            "Spearman r, mean over episodes": fmt_ci(mean_ci(r), digits=3),
+            "Spearman r (moving samples), mean over episodes": fmt_ci(mean_ci(r), digits=3),
             "episodes with r > 0": f"{sum(v > 0 for v in r)}/{len(r)}",
             "combined p (Fisher)": round(fisher, 4),
+            "Spearman r with rest counted as zero curvature": fmt_ci(mean_ci(r_all), digits=3),
         },
     )
     lo = mean_ci(r)[1]
@@ -783,6 +798,10 @@ README_END = "<!-- reproduce_paper:end -->"
 
 def update_readme(text: str, out: Path, readme: Path) -> None:
     rel = out.as_posix()
+    text = (
+        text.split("Per-cell numbers:")[0]
+        + f"Per-cell numbers: [{rel}/results.md]({rel}/results.md).\n"
+    )
     figs = "\n".join(
         f"![{name}]({rel}/{name}.png)"
         for name in (
