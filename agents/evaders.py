@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pursuit_env._validate import finite, non_negative, positive
 from pursuit_env.fields import HarmonicField
 from pursuit_env.sim import SimView
 
@@ -28,18 +29,11 @@ from .controllers import normalise
 __all__ = ["CounterEvader", "HarmonicEvader", "RandomEvader", "StraightFlee"]
 
 
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    return value
-
-
 class _PursuerFieldEvader(ScriptedPolicy):
     team = "evader"
 
     def __init__(self, *, screening_length: float | None, default_length: float) -> None:
-        self.screening_length = _positive(
+        self.screening_length = positive(
             "screening_length", default_length if screening_length is None else screening_length
         )
 
@@ -75,7 +69,7 @@ class HarmonicEvader(_PursuerFieldEvader):
     def __init__(
         self, *, safe_distance: float = 4.0, screening_length: float | None = None
     ) -> None:
-        self.safe_distance = _positive("safe_distance", safe_distance)
+        self.safe_distance = positive("safe_distance", safe_distance)
         super().__init__(screening_length=screening_length, default_length=self.safe_distance)
         self.params = {
             "safe_distance": self.safe_distance,
@@ -129,8 +123,8 @@ class RandomEvader(_PursuerFieldEvader):
         if not isinstance(n_candidates, int) or n_candidates < 1:
             raise ValueError(f"n_candidates must be a positive integer, got {n_candidates!r}")
         self.risk_level = float(risk_level)
-        self.hold_time = _positive("hold_time", hold_time)
-        self.look_ahead = _positive("look_ahead", look_ahead)
+        self.hold_time = positive("hold_time", hold_time)
+        self.look_ahead = positive("look_ahead", look_ahead)
         self.n_candidates = n_candidates
         super().__init__(screening_length=screening_length, default_length=4.0)
         self.params = {
@@ -219,13 +213,10 @@ class CounterEvader(ScriptedPolicy):
         drift_heading: float = 0.0,
         drift_speed: float = 0.0,
     ) -> None:
-        for name, v in (("axis_heading", axis_heading), ("drift_heading", drift_heading)):
-            if not np.isfinite(v):
-                raise ValueError(f"{name} must be finite (radians), got {v!r}")
-        if not (np.isfinite(gain) and gain >= 0):
-            raise ValueError(f"gain must be finite and >= 0, got {gain!r}")
-        if not (np.isfinite(drift_speed) and drift_speed >= 0):
-            raise ValueError(f"drift_speed must be finite and >= 0 (m/s), got {drift_speed!r}")
+        axis_heading = finite("axis_heading", axis_heading)
+        drift_heading = finite("drift_heading", drift_heading)
+        gain = non_negative("gain", gain)
+        drift_speed = non_negative("drift_speed", drift_speed)
         self.axis = np.array([np.cos(axis_heading), np.sin(axis_heading)])
         self.drift = drift_speed * np.array([np.cos(drift_heading), np.sin(drift_heading)])
         self.gain = float(gain)

@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
 
+from pursuit_env._validate import non_negative, positive
 from pursuit_env.fields import DiffusionField, HarmonicField, PotentialField, WaveField
 from pursuit_env.fields.base import FieldSample
 from pursuit_env.sim import SimView
@@ -113,10 +114,8 @@ class DiffusionPursuer(FieldPursuer):
 
     def __init__(self, *, diffusivity: float = 5.0, **kwargs) -> None:
         super().__init__(**kwargs)
-        self.diffusivity = diffusivity
-        self.params["diffusivity"] = diffusivity
-        if not (np.isfinite(diffusivity) and diffusivity > 0):
-            raise ValueError(f"diffusivity must be finite and > 0, got {diffusivity!r}")
+        self.diffusivity = positive("diffusivity", diffusivity)
+        self.params["diffusivity"] = self.diffusivity
 
     def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
         return DiffusionField(
@@ -191,8 +190,7 @@ class WavePursuer(FieldPursuer):
         if ode not in ("lead", "paper", "gradient"):
             raise ValueError(f"ode must be 'lead', 'paper' or 'gradient', got {ode!r}")
         check_eta_parameters(rho, epsilon)
-        if not (np.isfinite(lead_time) and lead_time >= 0):
-            raise ValueError(f"lead_time must be finite and >= 0, got {lead_time!r}")
+        lead_time = non_negative("lead_time", lead_time)
         self.wave_speed, self.damping, self.ode = wave_speed, damping, ode
         self.lead_time, self.rho, self.epsilon = lead_time, rho, epsilon
         self.params.update(wave_speed=wave_speed, damping=damping, ode=ode)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pursuit_env._validate import finite, non_negative
 from pursuit_env.sim import SimView
 
 from .base import ScriptedPolicy
@@ -20,12 +21,7 @@ def _unit(heading: float) -> np.ndarray:
 
 
 def _speed(name: str, value: float | None) -> float | None:
-    if value is None:
-        return None
-    value = float(value)
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be finite and >= 0 (m/s), got {value!r}")
-    return value
+    return None if value is None else non_negative(name, value)
 
 
 class StationaryTarget(ScriptedPolicy):
@@ -43,9 +39,7 @@ class LinearTarget(ScriptedPolicy):
     """
 
     def __init__(self, *, heading: float = 0.0, speed: float | None = None) -> None:
-        if not np.isfinite(heading):
-            raise ValueError(f"heading must be finite (radians), got {heading!r}")
-        self.heading = float(heading)
+        self.heading = finite("heading", heading)
         self.speed = _speed("speed", speed)
         self.params = {"heading": self.heading, "speed": self.speed}
 
@@ -81,9 +75,7 @@ class SinusoidalTarget(ScriptedPolicy):
         amplitude: float = 1.0,
         frequency: float = 0.25,
     ) -> None:
-        if not np.isfinite(heading):
-            raise ValueError(f"heading must be finite (radians), got {heading!r}")
-        self.heading = float(heading)
+        self.heading = finite("heading", heading)
         self.speed = _speed("speed", speed)
         self.amplitude = _speed("amplitude", amplitude)
         self.frequency = _speed("frequency", frequency)

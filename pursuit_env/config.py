@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import non_negative, positive
 from .workspace import Workspace
 
 __all__ = ["EnvConfig", "agent_ids"]
@@ -22,18 +23,6 @@ def agent_ids(n_pursuers: int, n_evaders: int) -> tuple[str, ...]:
     return tuple(f"pursuer_{i}" for i in range(n_pursuers)) + tuple(
         f"evader_{i}" for i in range(n_evaders)
     )
-
-
-def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    ok = math.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
-    return v
 
 
 def _count(name: str, value: Any, lo: int = 1, hi: int = 64) -> int:
@@ -54,8 +43,8 @@ def _speeds(name: str, value: Any, n: int) -> tuple[float, ...]:
             raise ValueError(
                 f"{name} has {len(value)} entries; expected one number, or {n} (one per agent)"
             )
-        return tuple(_positive(f"{name}[{i}]", v) for i, v in enumerate(value))
-    return (_positive(name, value),) * n
+        return tuple(positive(f"{name}[{i}]", v) for i, v in enumerate(value))
+    return (positive(name, value),) * n
 
 
 @dataclass(frozen=True)
@@ -119,24 +108,24 @@ class EnvConfig:
         set_("n_evaders", _count("n_evaders", self.n_evaders))
         set_("pursuer_speed", _speeds("pursuer_speed", self.pursuer_speed, self.n_pursuers))
         set_("evader_speed", _speeds("evader_speed", self.evader_speed, self.n_evaders))
-        set_("dt", _positive("dt", self.dt))
+        set_("dt", positive("dt", self.dt))
         set_("max_cycles", _count("max_cycles", self.max_cycles, 1, 10**9))
-        set_("capture_radius", _positive("capture_radius", self.capture_radius))
+        set_("capture_radius", positive("capture_radius", self.capture_radius))
         set_(
             "min_start_distance",
-            _positive("min_start_distance", self.min_start_distance, allow_zero=True),
+            non_negative("min_start_distance", self.min_start_distance),
         )
         if not isinstance(self.terminate_on_capture, bool):
             raise ValueError(
                 f"terminate_on_capture must be a bool, got {self.terminate_on_capture!r}"
             )
         set_("n_rays", _count("n_rays", self.n_rays, 0, 360))
-        set_("ray_range", _positive("ray_range", self.ray_range))
-        set_("reward_alive", _positive("reward_alive", self.reward_alive, allow_zero=True))
-        set_("capture_penalty", _positive("capture_penalty", self.capture_penalty, allow_zero=True))
+        set_("ray_range", positive("ray_range", self.ray_range))
+        set_("reward_alive", non_negative("reward_alive", self.reward_alive))
+        set_("capture_penalty", non_negative("capture_penalty", self.capture_penalty))
         set_(
             "distance_shaping",
-            _positive("distance_shaping", self.distance_shaping, allow_zero=True),
+            non_negative("distance_shaping", self.distance_shaping),
         )
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(

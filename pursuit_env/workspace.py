@@ -23,6 +23,8 @@ from functools import cached_property
 import numpy as np
 from scipy import ndimage
 
+from ._validate import positive
+
 __all__ = [
     "Circle",
     "MAX_CELLS",
@@ -39,13 +41,6 @@ MAX_CELLS = 2048 * 2048
 # Clipped motion stops this fraction of a cell short of a blocked face, so that a
 # clipped point is never on the face itself (where floor() would put it inside).
 _WALL_MARGIN = 1e-6
-
-
-def _finite_positive(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
-    return value
 
 
 # --------------------------------------------------------------------------- shapes
@@ -90,7 +85,7 @@ class Circle:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cx) and math.isfinite(self.cy)):
             raise ValueError(f"Circle centre must be finite, got {(self.cx, self.cy)}")
-        _finite_positive("Circle radius", self.r)
+        positive("Circle radius", self.r)
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Points strictly inside the disc (shape ``(N,)`` bool)."""
@@ -200,9 +195,9 @@ class Workspace:
     occupancy: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        h = _finite_positive("cell_size", self.cell_size)
-        w = _finite_positive("width", self.width)
-        ht = _finite_positive("height", self.height)
+        h = positive("cell_size", self.cell_size)
+        w = positive("width", self.width)
+        ht = positive("height", self.height)
         nx, ny = round(w / h), round(ht / h)
         for label, length, n in (("width", w, nx), ("height", ht, ny)):
             if abs(n * h - length) > 1e-9 * max(length, 1.0):

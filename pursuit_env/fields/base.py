@@ -9,25 +9,14 @@ gradients are taken from ``U``.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import positive
 from ..workspace import Workspace
 from .operators import Boundary, check_boundary, disc_weights
-
-
-def check_positive(name: str, value: float) -> float:
-    """``float(value)``, or a ValueError naming ``name`` unless finite and > 0."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -76,8 +65,8 @@ class PotentialField(ABC):
             raise TypeError(f"workspace must be a Workspace, got {type(workspace).__name__}")
         self.workspace = workspace
         self.boundary = check_boundary(boundary)
-        self.C = check_positive("C", C)
-        self.target_radius = check_positive("target_radius", target_radius)
+        self.C = positive("C", C)
+        self.target_radius = positive("target_radius", target_radius)
         if self.target_radius < 0.5 * workspace.cell_size:
             raise ValueError(
                 f"target_radius {target_radius} m is below half a cell "
@@ -124,7 +113,7 @@ class PotentialField(ABC):
         """Advance the field by ``dt`` seconds with the targets at their new positions."""
         if self._targets is None:
             raise RuntimeError("call reset(targets) before step()")
-        dt = check_positive("dt", dt)
+        dt = positive("dt", dt)
         self._targets = self._check_targets(targets)
         self._step(dt)
         self.time += dt

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from .._validate import positive
 from ..workspace import Workspace
-from .base import check_positive
 from .operators import Boundary
 from .stepping import TimeSteppedField
 
@@ -42,7 +42,7 @@ class DiffusionField(TimeSteppedField):
         cfl: float = 0.9,
         substeps: int | None = None,
     ) -> None:
-        self.diffusivity = check_positive("diffusivity", diffusivity)
+        self.diffusivity = positive("diffusivity", diffusivity)
         super().__init__(
             workspace,
             boundary=boundary,

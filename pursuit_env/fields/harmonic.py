@@ -34,8 +34,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .._validate import positive
 from ..workspace import Workspace
-from .base import PotentialField, check_positive
+from .base import PotentialField
 from .operators import (
     Boundary,
     ColumnCache,
@@ -125,7 +126,7 @@ def operator_cache_info() -> dict[str, int]:
 def _screening(ws: Workspace, screening_length: float | None) -> float:
     if screening_length is None:
         return 0.0
-    ell = check_positive("screening_length", screening_length)
+    ell = positive("screening_length", screening_length)
     return (ws.cell_size / ell) ** 2
 
 

@@ -23,8 +23,9 @@ from abc import abstractmethod
 
 import numpy as np
 
+from .._validate import positive
 from ..workspace import Workspace
-from .base import PotentialField, check_positive
+from .base import PotentialField
 from .harmonic import KAPPA, HarmonicField
 from .operators import Boundary
 
@@ -56,7 +57,7 @@ class TimeSteppedField(PotentialField):
         substeps: int | None = None,
     ) -> None:
         super().__init__(workspace, boundary=boundary, C=C, target_radius=target_radius)
-        cfl = check_positive("cfl", cfl)
+        cfl = positive("cfl", cfl)
         if cfl > 1.0:
             raise ValueError(
                 f"cfl {cfl} is above the stability bound; allowed: 0 < cfl <= 1 "

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from .._validate import non_negative, positive
 from ..workspace import Workspace
-from .base import check_positive
 from .operators import Boundary
 from .stepping import TimeSteppedField
 
@@ -58,11 +58,8 @@ class WaveField(TimeSteppedField):
         cfl: float = 0.95,
         substeps: int | None = None,
     ) -> None:
-        self.wave_speed = check_positive("wave_speed", wave_speed)
-        damping = float(damping)
-        if not math.isfinite(damping) or damping < 0.0:
-            raise ValueError(f"damping must be finite and >= 0, got {damping!r}")
-        self.damping = damping
+        self.wave_speed = positive("wave_speed", wave_speed)
+        self.damping = non_negative("damping", damping)
         super().__init__(
             workspace,
             boundary=boundary,

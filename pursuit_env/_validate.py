@@ -1,0 +1,35 @@
+"""The one place where scalar arguments are checked: a clear ValueError naming the value."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = ["finite", "non_negative", "positive"]
+
+
+def finite(name: str, value: Any) -> float:
+    """``float(value)``, or a ValueError naming ``name`` unless it is a finite number."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return v
+
+
+def positive(name: str, value: Any) -> float:
+    """``float(value)``, or a ValueError naming ``name`` unless finite and > 0."""
+    v = finite(name, value)
+    if v <= 0.0:
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    return v
+
+
+def non_negative(name: str, value: Any) -> float:
+    """``float(value)``, or a ValueError naming ``name`` unless finite and >= 0."""
+    v = finite(name, value)
+    if v < 0.0:
+        raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+    return v
