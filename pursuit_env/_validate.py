@@ -5,11 +5,25 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["finite", "non_negative", "positive"]
+import numpy as np
+
+__all__ = ["at_most", "finite", "non_negative", "positive"]
+
+
+def at_most(name: str, value: float, bound: float, why: str) -> float:
+    """``value``, or a ValueError naming ``name`` when it exceeds ``bound`` (``why`` says why)."""
+    if value > bound:
+        raise ValueError(f"{name} = {value!r} is above the limit {bound:g} ({why})")
+    return value
 
 
 def finite(name: str, value: Any) -> float:
-    """``float(value)``, or a ValueError naming ``name`` unless it is a finite number."""
+    """``float(value)``, or a ValueError naming ``name`` unless it is a finite number.
+
+    Booleans are refused: ``dt=True`` is a mistake, not one second.
+    """
+    if isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be a finite number, got the bool {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

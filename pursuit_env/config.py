@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import non_negative, positive
+from ._validate import at_most, non_negative, positive
 from .workspace import Workspace
 
 __all__ = ["EnvConfig", "agent_ids"]
@@ -23,6 +23,14 @@ def agent_ids(n_pursuers: int, n_evaders: int) -> tuple[str, ...]:
     return tuple(f"pursuer_{i}" for i in range(n_pursuers)) + tuple(
         f"evader_{i}" for i in range(n_evaders)
     )
+
+
+#: Upper bounds of the scalar settings (a ValueError above them): they keep every step
+#: finite and bounded in time and memory whatever the values within them.
+MAX_DT = 10.0
+MAX_SPEED = 1000.0
+MAX_RANGE = 1.0e4
+MAX_REWARD = 1.0e6
 
 
 def _count(name: str, value: Any, lo: int = 1, hi: int = 64) -> int:
@@ -43,8 +51,12 @@ def _speeds(name: str, value: Any, n: int) -> tuple[float, ...]:
             raise ValueError(
                 f"{name} has {len(value)} entries; expected one number, or {n} (one per agent)"
             )
-        return tuple(positive(f"{name}[{i}]", v) for i, v in enumerate(value))
-    return (positive(name, value),) * n
+        return tuple(_speed(f"{name}[{i}]", v) for i, v in enumerate(value))
+    return (_speed(name, value),) * n
+
+
+def _speed(name: str, value: Any) -> float:
+    return at_most(name, positive(name, value), MAX_SPEED, "m/s")
 
 
 @dataclass(frozen=True)
@@ -62,10 +74,10 @@ class EnvConfig:
     map_options: Mapping[str, Any] = field(default_factory=dict)
     n_pursuers: int = 1
     n_evaders: int = 1
-    #: Top speed in m/s: one number per team, or a sequence with one per agent.
+    #: Top speed in m/s (at most 1000): one number per team, or a sequence with one per agent.
     pursuer_speed: float | Sequence[float] = 1.0
     evader_speed: float | Sequence[float] = 1.0
-    #: Step length in seconds.
+    #: Step length in seconds (at most ``MAX_DT`` = 10).
     dt: float = 0.1
     #: Steps before truncation.
     max_cycles: int = 500
@@ -80,7 +92,7 @@ class EnvConfig:
     terminate_on_capture: bool = True
     #: Number of obstacle-range rays in an observation, evenly spaced from +x.
     n_rays: int = 8
-    #: Range of the rays in metres (longer obstacles read as this range).
+    #: Range of the rays in metres (at most 1e4; obstacles farther away read as this range).
     ray_range: float = 8.0
     #: Evader reward per second alive (pursuers get minus the team total / n_pursuers).
     reward_alive: float = 1.0
@@ -108,7 +120,7 @@ class EnvConfig:
         set_("n_evaders", _count("n_evaders", self.n_evaders))
         set_("pursuer_speed", _speeds("pursuer_speed", self.pursuer_speed, self.n_pursuers))
         set_("evader_speed", _speeds("evader_speed", self.evader_speed, self.n_evaders))
-        set_("dt", positive("dt", self.dt))
+        set_("dt", at_most("dt", positive("dt", self.dt), MAX_DT, "seconds per step"))
         set_("max_cycles", _count("max_cycles", self.max_cycles, 1, 10**9))
         set_("capture_radius", positive("capture_radius", self.capture_radius))
         set_(
@@ -120,13 +132,15 @@ class EnvConfig:
                 f"terminate_on_capture must be a bool, got {self.terminate_on_capture!r}"
             )
         set_("n_rays", _count("n_rays", self.n_rays, 0, 360))
-        set_("ray_range", positive("ray_range", self.ray_range))
-        set_("reward_alive", non_negative("reward_alive", self.reward_alive))
-        set_("capture_penalty", non_negative("capture_penalty", self.capture_penalty))
         set_(
-            "distance_shaping",
-            non_negative("distance_shaping", self.distance_shaping),
+            "ray_range",
+            at_most("ray_range", positive("ray_range", self.ray_range), MAX_RANGE, "metres"),
         )
+        for key in ("reward_alive", "capture_penalty", "distance_shaping"):
+            bounded = at_most(
+                key, non_negative(key, getattr(self, key)), MAX_REWARD, "keeps rewards finite"
+            )
+            set_(key, bounded)
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}"

@@ -163,10 +163,11 @@ class PursuitEvasionEnv(ParallelEnv):
         for i, a in enumerate(self.possible_agents):
             if a not in self.agents:
                 continue  # actions for agents that already left are ignored
-            u = np.asarray(actions[a])
-            if u.dtype == bool or not (
-                np.issubdtype(u.dtype, np.floating) or np.issubdtype(u.dtype, np.integer)
-            ):
+            try:
+                u = np.asarray(actions[a])
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"action of {a} is not an array of 2 numbers: {exc}") from None
+            if u.dtype.kind not in "iuf":  # not bool, complex, timedelta, object, str...
                 raise ValueError(f"action of {a} must be a real number array, got dtype {u.dtype}")
             if u.shape != (2,):
                 raise ValueError(f"action of {a} must have shape (2,), got {u.shape}")

@@ -169,6 +169,7 @@ def maze(
     pitch = size / n_cells
     if wall >= pitch:
         raise ValueError(f"wall {wall} m must be thinner than the maze pitch {pitch} m")
+    Workspace(size, size, cell_size, name="maze")  # size checks (cell limit) before the search
     rng = np.random.default_rng(0 if seed is None else seed)
     # open_e[i, j]: passage from maze cell (i, j) to (i, j + 1); open_n likewise to (i + 1, j).
     open_e = np.zeros((n_cells, n_cells), dtype=bool)

@@ -48,7 +48,10 @@ class RayCaster:
         self.n_rays = n_rays
         self.ray_range = ray_range
         step = 0.5 * self.ws.cell_size
-        self.dist = np.arange(1, int(np.ceil(ray_range / step)) + 1) * step
+        # Beyond the map's diagonal every ray has met the outer wall: sampling stops there,
+        # which changes no reading and bounds the cost whatever ray_range is.
+        reach = min(ray_range, float(np.hypot(self.ws.width, self.ws.height)) + step)
+        self.dist = np.arange(1, int(np.ceil(reach / step)) + 1) * step
         self.dist = np.minimum(self.dist, ray_range)
         ang = 2 * np.pi * np.arange(n_rays) / max(n_rays, 1)
         self.offsets = (

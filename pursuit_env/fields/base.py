@@ -114,11 +114,16 @@ class PotentialField(ABC):
         if self._targets is None:
             raise RuntimeError("call reset(targets) before step()")
         dt = positive("dt", dt)
-        self._targets = self._check_targets(targets)
+        targets = self._check_targets(targets)
+        self._check_step(dt)  # a refused step leaves the field as it was
+        self._targets = targets
         self._step(dt)
         self.time += dt
         self._last_dt = dt
         return self
+
+    def _check_step(self, dt: float) -> None:  # noqa: B027 - an optional hook
+        """Subclass hook: raise ValueError before anything changes if ``dt`` cannot be taken."""
 
     @abstractmethod
     def _reset(self) -> None: ...

@@ -133,13 +133,18 @@ class factorize:  # noqa: N801 - used like a function returning a solver
 
         coo = sp.coo_matrix(A)
         self.n = A.shape[0]
-        self._chol = CholeskySolverD(
-            self.n,
-            coo.row.astype(np.int32),
-            coo.col.astype(np.int32),
-            coo.data.astype(float),
-            MatrixType.COO,
-        )
+        self._coo = (coo.row.astype(np.int32), coo.col.astype(np.int32), coo.data.astype(float))
+        self._chol = CholeskySolverD(self.n, *self._coo, MatrixType.COO)
+
+    def __getstate__(self) -> dict:
+        # The compiled factor does not pickle: keep the matrix and factor again on load.
+        return {"n": self.n, "coo": self._coo}
+
+    def __setstate__(self, state: dict) -> None:
+        from cholespy import CholeskySolverD, MatrixType
+
+        self.n, self._coo = state["n"], state["coo"]
+        self._chol = CholeskySolverD(self.n, *self._coo, MatrixType.COO)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         b = np.ascontiguousarray(b, dtype=float)
@@ -227,6 +232,23 @@ class ColumnCache:
         self._free_slots = list(range(self.capacity - 1, -1, -1))
         self.hits = 0
         self.misses = 0
+
+    def __getstate__(self) -> dict:
+        # Columns are recomputed on demand (exactly, by the same solver): a pickled field
+        # does not carry its cache's block, only its size.
+        return {
+            "solver": self.solver,
+            "capacity": self.capacity,
+            "hits": self.hits,
+            "misses": self.misses,
+        }
+
+    def __setstate__(self, state: dict) -> None:
+        self.solver, self.capacity = state["solver"], state["capacity"]
+        self.block = np.empty((self.capacity, self.solver.n), dtype=float)
+        self._slot = OrderedDict()
+        self._free_slots = list(range(self.capacity - 1, -1, -1))
+        self.hits, self.misses = state["hits"], state["misses"]
 
     @property
     def nbytes(self) -> int:

@@ -39,6 +39,10 @@ def neighbour_sum(U: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Most substeps one env step may take; beyond, the parameters are refused, not run.
+MAX_SUBSTEPS = 100_000
+
+
 class TimeSteppedField(PotentialField):
     """Base of the explicit fields: substep control, the state arrays, projection.
 
@@ -103,7 +107,17 @@ class TimeSteppedField(PotentialField):
                     f"{math.ceil(dt / self.stability_limit)} for dt = {dt}, or substeps=None"
                 )
             return self.substeps
-        return max(1, math.ceil(dt / self.max_substep - 1e-9))
+        n = dt / self.max_substep
+        if not n <= MAX_SUBSTEPS:
+            raise ValueError(
+                f"{type(self).__name__}: a step of dt = {dt} s would take {n:.3g} substeps of "
+                f"{self.max_substep:.3g} s (allowed: up to {MAX_SUBSTEPS:,}); lower the wave "
+                f"speed or diffusivity, or dt, or use a coarser grid"
+            )
+        return max(1, math.ceil(n - 1e-9))
+
+    def _check_step(self, dt: float) -> None:
+        self.substeps_for(dt)
 
     # ---------------------------------------------------------------- lifecycle
 
