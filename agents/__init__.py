@@ -10,6 +10,7 @@ from typing import Any
 
 from .base import Policy, ScriptedPolicy
 from .evaders import CounterEvader, HarmonicEvader, RandomEvader, StraightFlee
+from .learned import LearnedPolicy
 from .pursuers import (
     DiffusionPursuer,
     HarmonicPursuer,
@@ -25,6 +26,7 @@ __all__ = [
     "DiffusionPursuer",
     "HarmonicEvader",
     "HarmonicPursuer",
+    "LearnedPolicy",
     "LinearTarget",
     "Policy",
     "PurePursuit",
@@ -54,6 +56,7 @@ POLICIES: dict[str, type[Policy]] = {
         StationaryTarget,
         LinearTarget,
         SinusoidalTarget,
+        LearnedPolicy,
     )
 }
 
