@@ -40,7 +40,7 @@ __all__ = [
     "make_policy",
 ]
 
-#: Scripted policies by class name.
+#: Policies by class name (scripted ones and ``LearnedPolicy``).
 POLICIES: dict[str, type[Policy]] = {
     cls.__name__: cls
     for cls in (

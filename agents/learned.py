@@ -92,7 +92,7 @@ def load_model(path: str | Path, algo: str | None = None, device: str = "cpu") -
     for name in [algo] if algo else list(ALGOS):
         try:
             model = classes[name].load(str(p), device=device)
-        except Exception as e:  # noqa: BLE001 - try the other algorithm, report both
+        except Exception as e:  # try the other algorithm; report both
             errors.append(f"{name.upper()}: {type(e).__name__}: {e}")
             continue
         _CACHE[key] = (model, name)

@@ -13,7 +13,7 @@ A policy is given as ``Name`` or ``Name:key=value,key=value`` (a class of
 Outputs in ``--out-dir``: ``episodes.csv`` (one row per episode), ``summary.csv``,
 ``summary.md`` and ``capture_rate.png`` (a heat map per map and speed ratio).
 
-Run:  python scripts/benchmark.py --pursuers WavePursuer HarmonicPursuer \
+Run:  python scripts/benchmark.py --pursuers WavePursuer HarmonicPursuer
           --evaders HarmonicEvader RandomEvader --maps cluttered --speed-ratios 1.0 --seeds 10
 """
 
