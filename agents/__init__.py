@@ -37,7 +37,9 @@ __all__ = [
     "StationaryTarget",
     "StraightFlee",
     "WavePursuer",
+    "from_spec",
     "make_policy",
+    "parse_spec",
 ]
 
 #: Policies by class name (scripted ones and ``LearnedPolicy``).
@@ -59,6 +61,36 @@ POLICIES: dict[str, type[Policy]] = {
         LearnedPolicy,
     )
 }
+
+
+def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``"Name:a=1,b=x"`` -> ``("Name", {"a": 1, "b": "x"})``: values parse as int, float,
+    bool or None where they can, else stay strings; a ``path`` value is always a string."""
+    name, _, rest = spec.partition(":")
+    kwargs: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, val = item.partition("=")
+        if not eq:
+            raise ValueError(f"bad parameter {item!r} in policy spec {spec!r}; use key=value")
+        if key == "path":
+            kwargs[key] = val
+            continue
+        for conv in (int, float):
+            try:
+                kwargs[key] = conv(val)
+                break
+            except ValueError:
+                continue
+        else:
+            kwargs[key] = {"true": True, "false": False, "none": None}.get(val.lower(), val)
+    return name, kwargs
+
+
+def from_spec(spec: str) -> Policy:
+    """A policy from a spec string, e.g. ``"WavePursuer:ode=paper"`` or
+    ``"LearnedPolicy:path=models/evader_ppo.zip"`` (see :func:`parse_spec`)."""
+    name, kwargs = parse_spec(spec)
+    return make_policy(name, **kwargs)
 
 
 def make_policy(spec: str | Policy, **kwargs: Any) -> Policy:

@@ -191,10 +191,20 @@ def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20
     raise ValueError(f"unknown animation type {path.suffix!r}; allowed: .gif, .mp4")
 
 
-def plot_potential(ax, workspace, u: np.ndarray, vmin: float | None = None):
+def plot_potential(ax, workspace, u: np.ndarray | None, vmin: float | None = None):
     """Draw ``log10 u`` (``u = C - V``) over the free cells and the clutter in grey on a
-    matplotlib axis, in metres; returns the image for a colour bar."""
+    matplotlib axis, in metres; returns the image for a colour bar (None without ``u``)."""
     extent = (0, workspace.width, 0, workspace.height)
+    if u is None:
+        ax.imshow(
+            np.where(workspace.occupancy, 0.25, 1.0),
+            origin="lower",
+            extent=extent,
+            cmap="gray",
+            vmin=0,
+            vmax=1,
+        )
+        return None
     with np.errstate(divide="ignore", invalid="ignore"):
         lg = np.log10(np.where(u > 0, u, np.nan))
     lg = np.ma.masked_where(workspace.occupancy | ~np.isfinite(lg), lg)

@@ -36,29 +36,8 @@ from pursuit_env import pursuit_evasion_v0
 from pursuit_env.analysis import wilson_interval
 from pursuit_env.rollout import run_episode
 
-
-def parse_spec(spec: str) -> tuple[str, dict]:
-    """``"Name:a=1,b=x"`` -> ``("Name", {"a": 1, "b": "x"})``."""
-    name, _, rest = spec.partition(":")
-    kwargs = {}
-    for item in filter(None, rest.split(",")):
-        key, eq, val = item.partition("=")
-        if not eq:
-            raise ValueError(f"bad parameter {item!r} in policy spec {spec!r}; use key=value")
-        for conv in (int, float):
-            try:
-                kwargs[key] = conv(val)
-                break
-            except ValueError:
-                continue
-        else:
-            kwargs[key] = {"true": True, "false": False, "none": None}.get(val.lower(), val)
-    return name, kwargs
-
-
-def make(spec: str):
-    name, kwargs = parse_spec(spec)
-    return agents.make_policy(name, **kwargs)
+parse_spec = agents.parse_spec
+make = agents.from_spec
 
 
 @dataclass(frozen=True)

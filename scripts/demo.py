@@ -7,6 +7,7 @@ pursuer's wave potential, and the distance over time), ``demo.gif`` (the episode
 the pursuer's own wave potential) and ``demo_frame.png`` (its middle frame).
 
 Run:  python scripts/demo.py [--seed 0] [--out-dir .] [--no-gif] [--evader-speed 1.0]
+      [--pursuer WavePursuer] [--evader HarmonicEvader | LearnedPolicy:path=models/evader_ppo.zip]
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pursuit_env.render import FrameRenderer, plot_potential, save_animation
 from pursuit_env.rollout import Episode, run_episode
 
 
-def plot(ep: Episode, env, u_final: np.ndarray, out: Path) -> None:
+def plot(ep: Episode, env, u_final: np.ndarray | None, out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -40,7 +41,8 @@ def plot(ep: Episode, env, u_final: np.ndarray, out: Path) -> None:
         ax.plot(*xy[0], "o", color=colour, ms=7)
         last = xy[np.isfinite(xy).all(axis=1)][-1]
         ax.plot(*last, "X", color=colour, ms=9, mec="w")
-    fig.colorbar(im, ax=ax, label="log10 (C - V), pursuer's wave field at the end", shrink=0.8)
+    if im is not None:
+        fig.colorbar(im, ax=ax, label="log10 (C - V), the pursuer's field at the end", shrink=0.8)
     ax.set(xlabel="x (m)", ylabel="y (m)", title="Trajectories (o start, X end)")
     ax.legend(loc="upper right", fontsize=8)
     d = ep.min_distance
@@ -62,6 +64,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF (faster)")
     ap.add_argument("--evader-speed", type=float, default=1.0, help="m/s (the pursuer runs 1 m/s)")
     ap.add_argument("--max-cycles", type=int, default=500)
+    ap.add_argument(
+        "--pursuer", default="WavePursuer", help="policy spec, e.g. WavePursuer:ode=paper"
+    )
+    ap.add_argument(
+        "--evader",
+        default="HarmonicEvader",
+        help="policy spec, e.g. LearnedPolicy:path=models/evader_ppo.zip (the shipped learned evader)",
+    )
     args = ap.parse_args(argv)
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -69,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     env = pursuit_evasion_v0.parallel_env(
         map="cluttered", evader_speed=args.evader_speed, max_cycles=args.max_cycles
     )
-    pursuer, evader = agents.WavePursuer(), agents.HarmonicEvader()
+    pursuer, evader = agents.from_spec(args.pursuer), agents.from_spec(args.evader)
     renderer = FrameRenderer(env.workspace, target_pixels=384, trail=120)
     frames: list[np.ndarray] = []
 
@@ -77,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         view = e.unwrapped.view()
         renderer.record(view)
         if not args.no_gif and view.step_count % 2 == 0:
-            u = pursuer.field.u if pursuer.field is not None and view.step_count else None
+            field = getattr(pursuer, "field", None)
+            u = field.u if field is not None and view.step_count else None
             frames.append(renderer.frame(view, u))
 
     ep = run_episode(
@@ -98,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
         f"result: {outcome}; distance min {np.nanmin(d):.2f} m, mean {np.nanmean(d):.2f} m; "
         f"entered clutter: {ep.entered_clutter}"
     )
-    plot(ep, env, pursuer.field.u, out / "demo.png")
+    field = getattr(pursuer, "field", None)
+    plot(ep, env, field.u if field is not None else None, out / "demo.png")
     print(f"wrote {out / 'demo.png'}")
     if frames:
         save_animation(frames, out / "demo.gif", fps=15)

@@ -97,3 +97,21 @@ def test_benchmark_spec_parsing():
     assert bench.parse_spec("WavePursuer:ode=paper") == ("WavePursuer", {"ode": "paper"})
     with pytest.raises(ValueError, match="key=value"):
         bench.parse_spec("WavePursuer:paper")
+
+
+def test_demo_plays_the_shipped_learned_evader(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    args = ["--out-dir", str(tmp_path), "--max-cycles", "20", "--no-gif"]
+    assert (
+        load_script("demo").main([*args, "--evader", "LearnedPolicy:path=models/evader_ppo.zip"])
+        == 0
+    )
+    assert "LearnedPolicy" in capsys.readouterr().out
+    assert (tmp_path / "demo.png").exists()
+
+
+def test_policy_specs_keep_paths_as_strings():
+    import agents
+
+    assert agents.parse_spec("LearnedPolicy:path=1e3") == ("LearnedPolicy", {"path": "1e3"})
+    assert isinstance(agents.from_spec("WavePursuer:damping=2"), agents.WavePursuer)
