@@ -171,7 +171,10 @@ class PursuitEvasionEnv(ParallelEnv):
                 raise ValueError(f"action of {a} must be a real number array, got dtype {u.dtype}")
             if u.shape != (2,):
                 raise ValueError(f"action of {a} must have shape (2,), got {u.shape}")
-            u = u.astype(float)
+            with np.errstate(
+                over="ignore"
+            ):  # a long double beyond float64 becomes inf: refused next
+                u = u.astype(float)
             if not np.isfinite(u).all():
                 raise ValueError(f"action of {a} must be finite, got {u.tolist()}")
             big = np.abs(u).max()
