@@ -94,6 +94,9 @@ class EnvConfig:
     n_rays: int = 8
     #: Range of the rays in metres (at most 1e4; obstacles farther away read as this range).
     ray_range: float = 8.0
+    #: Add 3 observation entries: the descent direction of the harmonic potential whose
+    #: sinks are the agent's opponents (the way round clutter), and a reachable flag.
+    observe_field: bool = False
     #: Evader reward per second alive (pursuers get minus the team total / n_pursuers).
     reward_alive: float = 1.0
     #: Evader penalty when captured.
@@ -132,6 +135,8 @@ class EnvConfig:
                 f"terminate_on_capture must be a bool, got {self.terminate_on_capture!r}"
             )
         set_("n_rays", _count("n_rays", self.n_rays, 0, 360))
+        if not isinstance(self.observe_field, bool):
+            raise ValueError(f"observe_field must be a bool, got {self.observe_field!r}")
         set_(
             "ray_range",
             at_most("ray_range", positive("ray_range", self.ray_range), MAX_RANGE, "metres"),

@@ -13,7 +13,15 @@ from pettingzoo import ParallelEnv
 
 from .config import EnvConfig, check_starts
 from .maps import make_map
-from .observations import RayCaster, box, observation_size, observations, state, state_size
+from .observations import (
+    FieldFeatures,
+    RayCaster,
+    box,
+    observation_size,
+    observations,
+    state,
+    state_size,
+)
 from .rewards import nearest_pursuer_distance, step_rewards
 from .sim import PursuitSim, SimView
 from .workspace import Workspace
@@ -45,10 +53,11 @@ class PursuitEvasionEnv(ParallelEnv):
         ``ValueError``. Motion is clipped to free space: agents slide along walls.
 
     Observation Space
-        ``Box(-1, 1, (6 + 5 N + K,), float32)``, the same layout for both teams; see
+        ``Box(-1, 1, (6 + 5 N + K [+ 3],), float32)``, the same layout for both teams; see
         :mod:`pursuit_env.observations` for the field-by-field table (own position and
         velocity, team flag, time remaining, every agent's relative position and
-        velocity with a present flag, ``K`` obstacle ranges).
+        velocity with a present flag, ``K`` obstacle ranges, and with ``observe_field``
+        the descent direction of the opponents' harmonic field and a reachable flag).
 
     Rewards
         Zero-sum: an evader earns ``reward_alive`` per second uncaptured and pays
@@ -93,10 +102,11 @@ class PursuitEvasionEnv(ParallelEnv):
         self.possible_agents = list(self.config.agent_ids)
         self.agents: list[str] = []
         n = len(self.possible_agents)
-        self._obs_space = box(observation_size(n, self.config.n_rays))
+        self._obs_space = box(observation_size(n, self.config.n_rays, self.config.observe_field))
         self._act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.state_space = box(state_size(n))
         self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)
+        self._field_features = FieldFeatures(self.sim) if self.config.observe_field else None
         self._v_ref = float(max(self.config.speeds))
         self._horizon = self.config.max_cycles * self.config.dt
         self._rng: np.random.Generator | None = None
@@ -216,7 +226,7 @@ class PursuitEvasionEnv(ParallelEnv):
         )
 
     def _observations(self) -> dict[str, np.ndarray]:
-        o = observations(self.sim, self._rays, self._v_ref, self._horizon)
+        o = observations(self.sim, self._rays, self._v_ref, self._horizon, self._field_features)
         return {a: o[i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self) -> dict[str, dict[str, Any]]:

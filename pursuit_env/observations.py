@@ -15,6 +15,10 @@ slice          size   content (every entry within [-1, 1])
                       all zero for ``j = i`` and for agents no longer active
 6 + 5 N ...    K      range to clutter along ray ``k`` (angle ``2 pi k / K`` from +x),
                       / ``ray_range``, in [0, 1]
+6 + 5 N + K    3      only with ``observe_field=True``: the unit direction of steepest
+                      descent of the harmonic potential (eq. 36) whose sinks are the
+                      agent's active opponents, i.e. the first step of the shortest way
+                      round clutter to them (2), and 1 if an opponent is reachable (1)
 =============  =====  ==================================================================
 """
 
@@ -25,11 +29,11 @@ from gymnasium import spaces
 
 from .sim import PursuitSim
 
-__all__ = ["RayCaster", "observation_size", "observations", "state", "state_size"]
+__all__ = ["FieldFeatures", "RayCaster", "observation_size", "observations", "state", "state_size"]
 
 
-def observation_size(n_agents: int, n_rays: int) -> int:
-    return 6 + 5 * n_agents + n_rays
+def observation_size(n_agents: int, n_rays: int, field: bool = False) -> int:
+    return 6 + 5 * n_agents + n_rays + (3 if field else 0)
 
 
 def state_size(n_agents: int) -> int:
@@ -73,13 +77,53 @@ class RayCaster:
         return np.clip(rng / self.ray_range, 0.0, 1.0)
 
 
-def observations(sim: PursuitSim, rays: RayCaster, v_ref: float, horizon: float) -> np.ndarray:
-    """Observations of every agent, ``(N, 6 + 5 N + K)`` float32 (rows of inactive agents too)."""
+class FieldFeatures:
+    """Per agent: the descent direction of the harmonic field of its opponents, and reachability.
+
+    One quasi-stationary :class:`~pursuit_env.fields.HarmonicField` per team (sinks: the
+    other team's active agents), solved when the observation is built; the fields share
+    the map's factorisation with every other harmonic field on it.
+    """
+
+    def __init__(self, sim: PursuitSim) -> None:
+        from .fields import HarmonicField
+
+        radius = max(sim.config.capture_radius, 0.5 * sim.workspace.cell_size)
+        self.sim = sim
+        self.fields = [HarmonicField(sim.workspace, target_radius=radius) for _ in range(2)]
+
+    def __call__(self) -> np.ndarray:
+        """``(N, 3)``: unit descent direction (2) and reachable flag (1) of every agent."""
+        sim = self.sim
+        n_p = sim.n_pursuers
+        out = np.zeros((len(sim.agent_ids), 3))
+        teams = ((slice(0, n_p), slice(n_p, None)), (slice(n_p, None), slice(0, n_p)))
+        for field, (rows, opp) in zip(self.fields, teams, strict=True):
+            targets = sim.positions[opp][sim.active[opp]]
+            if len(targets) == 0:
+                continue
+            field.reset(targets)
+            pos = sim.positions[rows]
+            g = -field.gradient(pos)
+            norm = np.hypot(g[:, 0], g[:, 1])[:, None]
+            out[rows, :2] = np.divide(g, norm, out=np.zeros_like(g), where=norm > 0)
+            out[rows, 2] = field.reachable(pos)
+        return out
+
+
+def observations(
+    sim: PursuitSim,
+    rays: RayCaster,
+    v_ref: float,
+    horizon: float,
+    field: FieldFeatures | None = None,
+) -> np.ndarray:
+    """Observations of every agent, ``(N, 6 + 5 N + K [+ 3])`` float32 (rows of inactive agents too)."""
     ws = sim.workspace
     n = len(sim.agent_ids)
     pos, vel, act = sim.positions, sim.velocities, sim.active
     diag = float(np.hypot(ws.width, ws.height))
-    out = np.zeros((n, observation_size(n, rays.n_rays)))
+    out = np.zeros((n, observation_size(n, rays.n_rays, field is not None)))
     out[:, 0] = 2 * pos[:, 0] / ws.width - 1
     out[:, 1] = 2 * pos[:, 1] / ws.height - 1
     out[:, 2:4] = vel / v_ref
@@ -91,7 +135,9 @@ def observations(sim: PursuitSim, rays: RayCaster, v_ref: float, horizon: float)
     others = np.concatenate([rel_p, rel_v, present[..., None].astype(float)], axis=-1)
     others *= present[..., None]
     out[:, 6 : 6 + 5 * n] = others.reshape(n, 5 * n)
-    out[:, 6 + 5 * n :] = rays(pos)
+    out[:, 6 + 5 * n : 6 + 5 * n + rays.n_rays] = rays(pos)
+    if field is not None:
+        out[:, 6 + 5 * n + rays.n_rays :] = field()
     return np.clip(out, -1.0, 1.0).astype(np.float32)
 
 

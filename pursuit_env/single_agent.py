@@ -11,7 +11,9 @@ id                             learner    opponents
 =============================  =========  ==================================
 
 ``gymnasium.make("pursuit_env:PursuitEnv/Evade-v0", map="maze")`` passes keywords on:
-the env's configuration keys, ``opponents`` and ``opponent_kwargs``.
+the env's configuration keys, ``opponents`` and ``opponent_kwargs``. ``reset(seed=s)``
+plays the episode that ``pursuit_env.rollout.run_episode(..., seed=s)`` plays with the
+same policies, so training seeds and benchmark seeds mean the same thing.
 """
 
 from __future__ import annotations
@@ -111,10 +113,13 @@ class SingleAgentEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        env_seed = int(self.np_random.integers(2**31 - 1))
+        # Seed s is the episode that run_episode(env, policies, seed=s) plays: the same env
+        # seed and the same per-agent policy streams. Unseeded resets continue the sequence.
+        env_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
         self._obs, infos = self.penv.reset(seed=env_seed, options=options)
-        for k, (aid, pol) in enumerate(sorted(self.policies.items())):
-            pol.reset(self.penv, aid, rng=policy_rng(env_seed, k))
+        for k, aid in enumerate(self.penv.possible_agents):
+            if aid in self.policies:
+                self.policies[aid].reset(self.penv, aid, rng=policy_rng(env_seed, k))
         self._last_obs = self._obs[self.learner]
         return self._last_obs, infos[self.learner]
 

@@ -231,3 +231,37 @@ def test_rays_in_the_observation_match_the_ray_caster():
     # pursuer_0 at (2, 2): the -x and -y walls are 1.75 m away
     assert obs["pursuer_0"][16 + 4] * 4.0 == pytest.approx(1.75, abs=0.25)
     assert obs["pursuer_0"][16 + 6] * 4.0 == pytest.approx(1.75, abs=0.25)
+
+
+def test_field_features_point_the_way_round_clutter_and_flag_reachability():
+    """observe_field adds 3 entries: the harmonic descent direction towards the opponents
+    (what HarmonicPursuer follows) and a reachable flag; 0 across separate components."""
+    import agents
+    from pursuit_env.workspace import Workspace
+
+    env = pursuit_evasion_v0.parallel_env(map="maze", observe_field=True)
+    obs, _ = env.reset(seed=2)
+    space = env.observation_space("pursuer_0")
+    assert space.shape == (6 + 5 * 2 + 8 + 3,) and space.contains(obs["pursuer_0"])
+    p = agents.HarmonicPursuer()
+    p.reset(env, "pursuer_0")
+    np.testing.assert_allclose(obs["pursuer_0"][-3:-1], p.act(obs["pursuer_0"]), atol=1e-6)
+    assert obs["pursuer_0"][-1] == 1.0 and obs["evader_0"][-1] == 1.0
+    two_rooms = Workspace.from_ascii(
+        """
+        ##########
+        #...#....#
+        #...#....#
+        ##########
+        """
+    )
+    env = pursuit_evasion_v0.parallel_env(
+        map=two_rooms,
+        observe_field=True,
+        min_start_distance=0.0,
+        starts={"pursuer_0": (2.0, 2.0), "evader_0": (7.0, 2.0)},
+    )
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs["pursuer_0"][-3:], [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="observe_field"):
+        pursuit_evasion_v0.parallel_env(map="open", observe_field=1)

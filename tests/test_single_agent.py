@@ -124,3 +124,25 @@ def test_rgb_render():
     env.step(np.zeros(2, np.float32))
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3
+
+
+def test_gymnasium_seed_is_the_benchmark_seed():
+    """reset(seed=s) plays run_episode's seed s: same starts, same opponent random stream."""
+    from pursuit_env import pursuit_evasion_v0
+    from pursuit_env.rollout import run_episode
+
+    cfg = {"map": "cluttered", "max_cycles": 60}
+    env = SingleAgentEnv(learner="pursuer_0", opponents="RandomEvader", **cfg)
+    env.reset(seed=123)
+    positions = [env.view().positions.copy()]
+    for _ in range(60):
+        *_, term, trunc, _ = env.step(np.zeros(2, np.float32))
+        positions.append(env.view().positions.copy())
+        if term or trunc:
+            break
+    ep = run_episode(
+        pursuit_evasion_v0.parallel_env(**cfg),
+        {"pursuer_0": A.StationaryTarget(), "evader_0": A.RandomEvader()},
+        seed=123,
+    )
+    np.testing.assert_array_equal(np.array(positions), ep.positions)
