@@ -53,6 +53,14 @@ from pursuit_env import pursuit_evasion_v0
 from pursuit_env.analysis import bootstrap_mean_ci, wilson_interval
 from pursuit_env.rollout import Episode, run_episode
 
+#: The figures the script writes, by scenario (S: the sensitivity sweep).
+FIGURES = {
+    "A": "fig11-13_corridor_oscillating",
+    "B": "fig14-17_harmonic_evader",
+    "C": "fig18_curvature_vs_distance",
+    "D": "fig20_random_evader",
+    "S": "sensitivity_wave",
+}
 LOCK_RADIUS = 1.5  # the paper's "one and a half meter or less" (Fig. 17)
 SAFE = 4.0  # the harmonic evader's safe distance (Figs. 14-15)
 
@@ -415,7 +423,7 @@ def scenario_a(ctx: Context) -> tuple[list[Claim], dict]:
         dif["captured"] < wav["captured"]
         or (dif["captured"] == wav["captured"] and dif["capture_time"][0] > wav["capture_time"][0])
     )
-    figure_a(res, ctx.out / "fig11-13_corridor_oscillating.png")
+    figure_a(res, ctx.out / f"{FIGURES['A']}.png")
     detail = {
         f"{p} / {t}": {
             "captured": fmt_rate(v["captured"], n),
@@ -501,7 +509,7 @@ def scenario_b(ctx: Context) -> tuple[list[Claim], dict, dict]:
         },
     )
     b3.holds = sum(stay) / n >= 0.8
-    figure_b(res, ctx.out / "fig14-17_harmonic_evader.png")
+    figure_b(res, ctx.out / f"{FIGURES['B']}.png")
     detail = {
         f"{p} vs evader {v}": {
             k: (fmt_ci(val) if isinstance(val, tuple) else val)
@@ -540,7 +548,7 @@ def scenario_c(ctx: Context, b_res: dict) -> list[Claim]:
     )
     lo = mean_ci(r)[1]
     c.holds = bool(np.isfinite(lo) and lo > 0 and fisher < 0.05)
-    figure_c(eps[0], ctx.out / "fig18_curvature_vs_distance.png")
+    figure_c(eps[0], ctx.out / f"{FIGURES['C']}.png")
     return [c]
 
 
@@ -569,7 +577,7 @@ def scenario_d(ctx: Context) -> tuple[list[Claim], list[Episode]]:
         },
     )
     d.holds = sum(locked) / n >= 0.8
-    figure_d(eps[0], ctx.out / "fig20_random_evader.png")
+    figure_d(eps[0], ctx.out / f"{FIGURES['D']}.png")
     return [d], eps
 
 
@@ -591,7 +599,7 @@ def sensitivity(ctx: Context, grid: list[tuple[float, float]]) -> dict:
             "B 1.05 stayed within 1.5 m": sum(max_after_close(e) <= LOCK_RADIUS for e in eb) / n,
             "B 1.05 late mean distance": float(np.mean([late_mean_distance(e) for e in eb])),
         }
-    figure_sensitivity(out, ctx.out / "sensitivity_wave.png")
+    figure_sensitivity(out, ctx.out / f"{FIGURES['S']}.png")
     return out
 
 
@@ -802,16 +810,7 @@ def update_readme(text: str, out: Path, readme: Path) -> None:
         text.split("Per-cell numbers:")[0]
         + f"Per-cell numbers: [{rel}/results.md]({rel}/results.md).\n"
     )
-    figs = "\n".join(
-        f"![{name}]({rel}/{name}.png)"
-        for name in (
-            "fig11-13_corridor_oscillating",
-            "fig14-17_harmonic_evader",
-            "fig18_curvature_vs_distance",
-            "fig20_random_evader",
-            "sensitivity_wave",
-        )
-    )
+    figs = "\n".join(f"![{name}]({rel}/{name}.png)" for name in FIGURES.values())
     body = f"{README_START}\n{text}\n{figs}\n{README_END}"
     s = readme.read_text()
     if README_START in s:

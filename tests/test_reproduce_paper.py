@@ -79,13 +79,8 @@ def test_wilson_interval():
 def test_quick_run_writes_every_file_with_verdicts(tmp_path):
     pytest.importorskip("matplotlib")
     assert rp.main(["--quick", "--out-dir", str(tmp_path)]) == 0
-    for name in (
-        "fig11-13_corridor_oscillating",
-        "fig14-17_harmonic_evader",
-        "fig18_curvature_vs_distance",
-        "fig20_random_evader",
-        "sensitivity_wave",
-    ):
+    assert len(rp.FIGURES) == 5
+    for name in rp.FIGURES.values():
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
     res = json.loads((tmp_path / "results.json").read_text())
     assert [c["scenario"] for c in res["claims"]] == ["A", "A", "A", "B", "B", "B", "C", "D"]
