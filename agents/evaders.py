@@ -38,6 +38,7 @@ class _PursuerFieldEvader(ScriptedPolicy):
         )
 
     def _setup(self, view: SimView) -> None:
+        self._solved_at: int | None = None
         radius = max(view.capture_radius, 0.5 * view.workspace.cell_size)
         self.field = HarmonicField(
             view.workspace,
@@ -47,11 +48,17 @@ class _PursuerFieldEvader(ScriptedPolicy):
         )
 
     def pursuer_field(self, view: SimView) -> HarmonicField | None:
-        """``P`` for the current pursuer positions (quasi-stationary), or None if none is active."""
+        """``P`` for the current pursuer positions (quasi-stationary), or None if none is active.
+
+        Solved at most once per env step, however often the policy asks within it.
+        """
         pursuers = view.opponents(self.agent_id)
         if len(pursuers) == 0:
             return None
-        return self.field.reset(pursuers)
+        if self._solved_at != view.step_count:
+            self.field.reset(pursuers)
+            self._solved_at = view.step_count
+        return self.field
 
 
 class HarmonicEvader(_PursuerFieldEvader):
