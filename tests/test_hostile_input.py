@@ -31,6 +31,7 @@ import pytest
 import agents
 from pursuit_env import Polygon, Workspace, pursuit_evasion_v0
 from pursuit_env.fields import DiffusionField, WaveField
+from pursuit_env.fields.stepping import MAX_SUBSTEPS
 from pursuit_env.maps import make_map
 from pursuit_env.workspace import MAX_CELLS
 
@@ -485,8 +486,8 @@ def test_absurd_field_parameters_fail_fast(make, monkeypatch):
         f = make(ws).reset([5.0, 5.0])
     except ValueError:
         return
-    limit_calls(monkeypatch, type(f), "_substep", 1_000)  # normal: ~3
     try:
+        assert f.substeps_for(0.1) <= MAX_SUBSTEPS  # bounded work, or refused below
         f.step(0.1, [5.0, 5.0])
     except ValueError:
         return

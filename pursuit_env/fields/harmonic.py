@@ -15,11 +15,15 @@ rank-``|S|`` update, solved with Green's-function columns
 
     (diag((1 - w) / w) + kappa G_SS) y = kappa C 1,     U = G y.
 
-``G_SS`` is symmetric positive definite, so the small system is solved by Cholesky. The
-columns come from a bounded LRU cache (:class:`~pursuit_env.fields.operators.ColumnCache`)
-shared by every field on the same map and boundary, so a slowly moving target costs a
-handful of new triangular solves per step and most steps none. Entries of ``G`` are
-non-negative sums without cancellation, so ``U`` keeps full relative precision far from
+``G_SS`` is symmetric positive definite, so the small system is solved by Cholesky. A
+policy reads ``U`` at a few cells only, so ``G`` is never formed: each entry is a sparse
+dot product of cached root paths of the factor's elimination tree
+(:mod:`~pursuit_env.fields.green`), ``U_a = z_a . x`` with ``x = sum_j y_j z_j``, and the
+whole grid is one back substitution when it is asked for (:attr:`u`). The path vectors
+come from a bounded LRU cache (:class:`~pursuit_env.fields.green.GreenCache`) shared by
+every field on the same map and boundary, so a moving target costs a few sparse forward
+solves when it enters new cells and most steps none. Entries of ``G`` are sums of
+non-negative terms without cancellation, so ``U`` keeps full relative precision far from
 the target.
 """
 
@@ -30,20 +34,18 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .._validate import positive
 from ..workspace import Workspace
 from .base import PotentialField
+from .green import GreenCache, LDLFactor, spd_solve
 from .operators import (
     Boundary,
-    ColumnCache,
     FreeCells,
     check_boundary,
     disc_weights,
-    factorize,
     laplacian,
 )
 
@@ -55,20 +57,22 @@ KAPPA = 4.0
 
 @dataclass
 class _Operator:
-    """A factored Laplacian on one map, with its column cache."""
+    """A factored Laplacian on one map, with its cache of Green's path vectors."""
 
     A: sp.csc_matrix
     cells: FreeCells
     deg: np.ndarray
     unknown: np.ndarray
-    cache: ColumnCache
+    cache: GreenCache
 
 
 # Factorisations per workspace (weakly held, so they go with the map), then per
 # (boundary, pinned cell, screening): at most _MAX_OPERATORS per map (LRU).
 _OPERATORS: weakref.WeakKeyDictionary[Workspace, OrderedDict] = weakref.WeakKeyDictionary()
 _MAX_OPERATORS = 4
-#: Column-cache memory bound per factorised operator.
+#: Reads of more distinct cells than this expand the whole grid instead of dotting paths.
+DENSE_READ_CELLS = 256
+#: Memory bound of the Green's path-vector cache per factorised operator.
 COLUMN_CACHE_BYTES = 32 * 2**20
 
 
@@ -103,7 +107,7 @@ def _operator(ws: Workspace, boundary: str, pinned_flat: int | None, screening: 
     op = per_map.get(key)
     if op is None:
         A, cells, deg, unknown = build_operator(ws, boundary, pinned_flat, screening)
-        op = _Operator(A, cells, deg, unknown, ColumnCache(factorize(A), COLUMN_CACHE_BYTES))
+        op = _Operator(A, cells, deg, unknown, GreenCache(LDLFactor(A), COLUMN_CACHE_BYTES))
         per_map[key] = op
         while len(per_map) > _MAX_OPERATORS:
             per_map.popitem(last=False)
@@ -113,7 +117,7 @@ def _operator(ws: Workspace, boundary: str, pinned_flat: int | None, screening: 
 
 
 def operator_cache_info() -> dict[str, int]:
-    """Factorised operators held, and the bytes of their column caches."""
+    """Factorised operators held, and the bytes and use of their Green's caches."""
     ops = [op for per_map in list(_OPERATORS.values()) for op in per_map.values()]
     return {
         "operators": len(ops),
@@ -179,8 +183,9 @@ class HarmonicField(PotentialField):
         super().__init__(workspace, boundary=boundary, C=C, target_radius=target_radius)
         self.screening = _screening(workspace, screening_length)
         self._op: _Operator | None = None
-        self._state: tuple[np.ndarray, np.ndarray] | None = None  # (unknown ids, y)
-        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        # (rim unknowns S, capacitance solution y, x = sum_j y_j z_j)
+        self._state: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if boundary == "dirichlet":
             self._op = _operator(workspace, "dirichlet", None, self.screening)
 
@@ -210,37 +215,37 @@ class HarmonicField(PotentialField):
         self._prev = self._state
         self._state = self._solve()
 
-    def _solve(self) -> tuple[np.ndarray, np.ndarray]:
+    def _solve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         op = self.operator
         flat, w = rim_of_disc(*self._sink(op.unknown), self.workspace.shape[1])
         ids = op.cells.index.ravel()[flat]
         if ids.size == 0:  # every target outside the unknowns (BVP-2, other component)
-            return ids, np.zeros(0)
-        slots = op.cache.slots(ids)
-        g_ss = op.cache.block[slots[:, None], ids[None, :]]
-        g_ss = 0.5 * (g_ss + g_ss.T)
-        lhs = KAPPA * g_ss
+            return ids, np.zeros(0), np.zeros(op.cells.n)
+        lhs = KAPPA * op.cache.gram(ids)
         lhs[np.diag_indices_from(lhs)] += (1.0 - w) / w
-        y = sla.solve(lhs, np.full(ids.size, KAPPA * self.C), assume_a="pos")
-        return ids, y
+        y = spd_solve(lhs, np.full(ids.size, KAPPA * self.C))
+        return ids, y, op.cache.combine(ids, y)
 
     def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
         op = self.operator
-        ids, y = self._prev if previous else self._state
+        ids, _, x = self._prev if previous else self._state
         out = np.zeros(np.size(flat))
         idx = op.cells.index.ravel()[flat]
         ok = idx >= 0
         if ids.size and ok.any():
-            slots = op.cache.slots(ids)
-            out[ok] = y @ op.cache.block[slots[:, None], idx[ok][None, :]]
+            cells, inverse = np.unique(idx[ok], return_inverse=True)
+            if cells.size <= DENSE_READ_CELLS:
+                out[ok] = op.cache.read(cells, x)[inverse]
+            else:  # most of the grid: one back substitution (equal to rounding, ~1e-16)
+                out[ok] = op.cache.factor.expand(x)[idx[ok]]
         return out
 
     def _u_grid(self) -> np.ndarray:
         op = self.operator
-        ids, y = self._state
+        ids, _, x = self._state
         out = np.zeros(self.workspace.occupancy.size)
         if ids.size:
-            out[op.cells.flat] = y @ op.cache.block[op.cache.slots(ids)]
+            out[op.cells.flat] = op.cache.factor.expand(x)
         return out.reshape(self.workspace.shape)
 
 

@@ -1,5 +1,5 @@
 """Grid operators shared by the PDE fields: the 5-point Laplacian, its factorisation,
-the soft target disc, and a bounded cache of Green's-function columns.
+and the soft target disc.
 
 Conventions. Unknowns are the free cells of a :class:`~pursuit_env.workspace.Workspace`,
 numbered in row-major grid order. ``A`` is the *negative* 5-point Laplacian in grid units,
@@ -11,7 +11,6 @@ definite on every component that touches a Dirichlet cell.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from typing import Literal
 
 import numpy as np
@@ -24,10 +23,8 @@ BOUNDARIES = ("dirichlet", "neumann")
 
 __all__ = [
     "BOUNDARIES",
-    "ColumnCache",
     "FreeCells",
     "disc_weights",
-    "factorize",
     "laplacian",
 ]
 
@@ -115,44 +112,6 @@ def laplacian(
     return A, cells, deg
 
 
-class factorize:  # noqa: N801 - used like a function returning a solver
-    """Sparse Cholesky of the symmetric positive definite ``A``, reused for every solve.
-
-    Uses cholespy (CHOLMOD-style supernodal Cholesky with a fill-reducing ordering). On the
-    128 x 128 cluttered map one column solve takes 0.34 ms against 0.80 ms for SciPy's
-    SuperLU with minimum-degree ordering, 0.97 ms against 3.6 ms for four at once
-    (``scripts/bench_speed.py`` prints the comparison). Triangular solves with the factor
-    of an M-matrix add non-negative terms only, so tiny entries of ``A^{-1}`` keep their
-    relative precision.
-
-    ``solve(b)`` accepts one right-hand side ``(n,)`` or several ``(n, m)``.
-    """
-
-    def __init__(self, A: sp.spmatrix) -> None:
-        from cholespy import CholeskySolverD, MatrixType
-
-        coo = sp.coo_matrix(A)
-        self.n = A.shape[0]
-        self._coo = (coo.row.astype(np.int32), coo.col.astype(np.int32), coo.data.astype(float))
-        self._chol = CholeskySolverD(self.n, *self._coo, MatrixType.COO)
-
-    def __getstate__(self) -> dict:
-        # The compiled factor does not pickle: keep the matrix and factor again on load.
-        return {"n": self.n, "coo": self._coo}
-
-    def __setstate__(self, state: dict) -> None:
-        from cholespy import CholeskySolverD, MatrixType
-
-        self.n, self._coo = state["n"], state["coo"]
-        self._chol = CholeskySolverD(self.n, *self._coo, MatrixType.COO)
-
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        b = np.ascontiguousarray(b, dtype=float)
-        x = np.empty_like(b)
-        self._chol.solve(b, x)
-        return x
-
-
 def disc_weights(
     workspace: Workspace, centres: np.ndarray, radius: float, eligible: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -202,89 +161,3 @@ def disc_weights(
     flat = np.fromiter(sorted(acc), dtype=np.intp, count=len(acc))
     weight = np.array([acc[f] for f in flat.tolist()], dtype=float)
     return flat, weight
-
-
-class ColumnCache:
-    """Bounded LRU store of Green's-function columns ``G[:, j] = A^{-1} e_j``.
-
-    Columns live as rows of one preallocated ``(capacity, n)`` float64 block, so the
-    memory is fixed at construction: ``capacity * n * 8`` bytes (:attr:`nbytes`). Missing
-    columns are computed together, in one multi-right-hand-side solve.
-
-    Parameters
-    ----------
-    solver : factorize
-        Factorisation of ``A``.
-    max_bytes : int
-        Memory bound; the capacity is ``max_bytes // (8 n)`` columns, at least ``min_columns``.
-    min_columns : int
-        Smallest capacity, so one step's disc always fits.
-    """
-
-    def __init__(
-        self, solver: factorize, max_bytes: int = 64 * 2**20, min_columns: int = 64
-    ) -> None:
-        self.solver = solver
-        n = solver.n
-        self.capacity = max(min_columns, int(max_bytes // (8 * max(n, 1))))
-        self.block = np.empty((self.capacity, n), dtype=float)
-        self._slot: OrderedDict[int, int] = OrderedDict()
-        self._free_slots = list(range(self.capacity - 1, -1, -1))
-        self.hits = 0
-        self.misses = 0
-
-    def __getstate__(self) -> dict:
-        # Columns are recomputed on demand (exactly, by the same solver): a pickled field
-        # does not carry its cache's block, only its size.
-        return {
-            "solver": self.solver,
-            "capacity": self.capacity,
-            "hits": self.hits,
-            "misses": self.misses,
-        }
-
-    def __setstate__(self, state: dict) -> None:
-        self.solver, self.capacity = state["solver"], state["capacity"]
-        self.block = np.empty((self.capacity, self.solver.n), dtype=float)
-        self._slot = OrderedDict()
-        self._free_slots = list(range(self.capacity - 1, -1, -1))
-        self.hits, self.misses = state["hits"], state["misses"]
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes held by the column block."""
-        return int(self.block.nbytes)
-
-    def slots(self, unknowns: np.ndarray) -> np.ndarray:
-        """Slots in :attr:`block` holding the columns for ``unknowns``, solving the missing."""
-        unknowns = np.asarray(unknowns, dtype=np.intp)
-        if unknowns.size > self.capacity:
-            raise ValueError(
-                f"{unknowns.size} columns requested at once but the cache holds "
-                f"{self.capacity}; raise max_bytes"
-            )
-        out = np.empty(unknowns.size, dtype=np.intp)
-        missing = []
-        for k, j in enumerate(unknowns.tolist()):
-            s = self._slot.get(j)
-            if s is None:
-                missing.append(k)
-            else:
-                self._slot.move_to_end(j)
-                out[k] = s
-        self.hits += unknowns.size - len(missing)
-        self.misses += len(missing)
-        if missing:
-            js = unknowns[missing]
-            rhs = np.zeros((self.solver.n, js.size))
-            rhs[js, np.arange(js.size)] = 1.0
-            cols = self.solver.solve(rhs)
-            for k, j, col in zip(missing, js.tolist(), cols.T, strict=True):
-                if self._free_slots:
-                    s = self._free_slots.pop()
-                else:  # evict the least recently used column (never one requested now)
-                    _, s = self._slot.popitem(last=False)
-                self.block[s] = col
-                self._slot[j] = s
-                out[k] = s
-        return out

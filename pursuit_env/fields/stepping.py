@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from abc import abstractmethod
 
+import numba
 import numpy as np
 
 from .._validate import positive
@@ -30,13 +31,36 @@ from .harmonic import KAPPA, HarmonicField
 from .operators import Boundary
 
 
-def neighbour_sum(U: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """``out[i] = sum of the four neighbours of U[i]`` on the interior (border left as is)."""
-    c = out[1:-1, 1:-1]
-    np.add(U[2:, 1:-1], U[:-2, 1:-1], out=c)
-    c += U[1:-1, 2:]
-    c += U[1:-1, :-2]
-    return out
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def explicit_substeps(U, U_old, mask, deg, nx, n, a, b, c, disc, w, C):
+    """``n`` substeps ``U+ = a U + b U- + c (-A U)`` on the unknowns (``mask`` 1.0, else
+    0.0), each followed by the disc rows' relaxation; returns the new ``(U, U-)``.
+
+    ``U`` and ``U-`` are flat grid arrays, 0 off the unknowns (kept 0 by ``mask``); the
+    outer ring of the grid is blocked and never written.
+    Diffusion is ``a = 1, b = 0``; the damped leapfrog ``a = 2 / (1 + g)``,
+    ``b = -(1 - g) / (1 + g)``. The only implementation of the stencil.
+    """
+    m = disc.size
+    keep = np.empty(m)
+    relaxed = np.empty(m)
+    for _ in range(n):
+        for k in range(m):
+            keep[k] = U[disc[k]]
+        for i in range(nx + 1, U.size - nx - 1):  # contiguous and branch-free: vectorises
+            lap = U[i + 1] + U[i - 1] + U[i + nx] + U[i - nx] - deg[i] * U[i]
+            U_old[i] = mask[i] * (a * U[i] + b * U_old[i] + c * lap)
+        U, U_old = U_old, U
+        for k in range(m):
+            U[disc[k]] = keep[k]
+        for k in range(m):
+            i = disc[k]
+            u = keep[k]
+            minus_au = U[i + 1] + U[i - 1] + U[i + nx] + U[i - nx] - deg[i] * u
+            relaxed[k] = u + ((1.0 - w[k]) * minus_au - w[k] * KAPPA * (u - C)) / KAPPA
+        for k in range(m):
+            U[disc[k]] = relaxed[k]
+    return U, U_old
 
 
 #: Most substeps one env step may take; beyond, the parameters are refused, not run.
@@ -75,8 +99,8 @@ class TimeSteppedField(PotentialField):
             workspace, boundary=boundary, C=C, target_radius=target_radius
         )
         self._U = np.zeros(workspace.shape)
+        self._U_old = np.zeros(workspace.shape)  # the previous substep (wave) or unused
         self._U_prev_step = np.zeros(workspace.shape)
-        self._scratch = np.zeros(workspace.shape)
 
     # ---------------------------------------------------------------- substeps
 
@@ -126,12 +150,14 @@ class TimeSteppedField(PotentialField):
         op = self._harmonic.operator
         self._unknown = op.unknown
         self._deg = op.deg
+        self._mask = op.unknown.astype(float).ravel()
         self._U[...] = self._harmonic.u
         self._U_prev_step[...] = self._U
         self._reset_state()
 
     def _reset_state(self) -> None:
-        """Subclass hook after ``U`` is set (the field is at rest)."""
+        """After ``U`` is set: the field is at rest (``U- = U``)."""
+        self._U_old[...] = self._U
 
     def set_state(self, u: np.ndarray) -> None:
         """Replace ``U = C - V`` on the grid by ``u``, at rest (``dU/dt = 0``).
@@ -157,30 +183,18 @@ class TimeSteppedField(PotentialField):
 
     def _step(self, dt: float) -> None:
         n = self.substeps_for(dt)
-        tau = dt / n
         flat, w = self._sink(self._unknown)
-        nx = self.workspace.shape[1]
-        nbrs = flat[:, None] + np.array([1, -1, nx, -nx])
-        deg = self._deg.ravel()[flat]
+        a, b, c = self._coefficients(dt / n)
         self._U_prev_step[...] = self._U
-        for _ in range(n):
-            u = self._U.ravel()[flat]  # disc cells keep their values through the substep
-            self._substep(tau)  # may swap buffers: take the view after it
-            Uf = self._U.ravel()
-            Uf[flat] = u
-            minus_Au = Uf[nbrs].sum(axis=1) - deg * u
-            Uf[flat] = u + ((1.0 - w) * minus_Au - w * KAPPA * (u - self.C)) / KAPPA
+        U, U_old = explicit_substeps(
+            self._U.ravel(), self._U_old.ravel(), self._mask, self._deg.ravel(),
+            self.workspace.shape[1], n, a, b, c, flat, w, float(self.C),
+        )  # fmt: skip
+        self._U, self._U_old = U.reshape(self.workspace.shape), U_old.reshape(self.workspace.shape)
 
     @abstractmethod
-    def _substep(self, tau: float) -> None:
-        """Advance ``self._U`` by ``tau`` seconds (blocked and pinned cells left at 0)."""
-
-    def _apply_stencil(self, U: np.ndarray) -> np.ndarray:
-        """``-A U`` on the grid (grid units; 0 off the unknowns), in a scratch array."""
-        out = neighbour_sum(U, self._scratch)
-        out -= self._deg * U
-        out[~self._unknown] = 0.0
-        return out
+    def _coefficients(self, tau: float) -> tuple[float, float, float]:
+        """``(a, b, c)`` of the substep ``U+ = a U + b U- + c (-A U)`` for a substep ``tau``."""
 
     # ---------------------------------------------------------------- queries
 

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .._validate import non_negative, positive
 from ..workspace import Workspace
 from .operators import Boundary
@@ -68,24 +66,13 @@ class WaveField(TimeSteppedField):
             cfl=cfl,
             substeps=substeps,
         )
-        self._U_old = np.zeros(workspace.shape)
 
     @property
     def stability_limit(self) -> float:
         return self.workspace.cell_size / (self.wave_speed * math.sqrt(2.0))
 
-    def _reset_state(self) -> None:
-        self._U_old[...] = self._U  # dV/dt(0) = 0
-
-    def _substep(self, tau: float) -> None:
+    def _coefficients(self, tau: float) -> tuple[float, float, float]:
+        # (1 + g) U+ = 2 U - (1 - g) U- + c2 (-A U),  g = gamma tau / 2
         c2 = (self.wave_speed * tau / self.workspace.cell_size) ** 2
         g = 0.5 * self.damping * tau
-        lap = self._apply_stencil(self._U)
-        # U_new written into U_old's buffer, then the two swap roles.
-        new = self._U_old
-        new *= -(1.0 - g)
-        new += 2.0 * self._U
-        new += c2 * lap
-        new /= 1.0 + g
-        new[~self._unknown] = 0.0
-        self._U_old, self._U = self._U, new
+        return 2.0 / (1.0 + g), -(1.0 - g) / (1.0 + g), c2 / (1.0 + g)

@@ -1,0 +1,341 @@
+"""Green's-function entries of a factored grid Laplacian, read only where they are needed.
+
+A harmonic field with moving targets is ``U = G_{:,S} y`` with ``G = A^{-1}`` and ``S`` the
+target's rim cells (see :mod:`~pursuit_env.fields.harmonic`). A policy reads ``U`` at a
+handful of cells only, so instead of dense columns ``G[:, j]`` (one full triangular solve
+pair each) this module keeps, per cell ``j``, the *sparse* forward solve
+
+    z_j = D^{-1/2} L^{-1} P e_j,        P A P^T = L D L^T,
+
+whose non-zeros lie on the path from ``j`` to the root of the elimination tree of ``L``
+(about 300 of 12,000 entries on the 128 x 128 cluttered map, at most 481). Every entry of
+``G`` is then a sparse dot product, ``G_ab = z_a . z_b``, over the common part of two
+root paths. ``A`` is an M-matrix, so ``L^{-1}`` has non-negative entries: the forward solve
+and the dot products add terms of one sign, without cancellation, and tiny entries of
+``G`` keep their relative precision. The whole grid, when a renderer wants it, is one
+dense back substitution with ``L^T``.
+
+The factor is SciPy's SuperLU with symmetric pivoting (``diag_pivot_thresh=0``,
+``SymmetricMode``) on the minimum-degree ordering of ``A + A^T``, which for a symmetric
+positive definite ``A`` is ``L D L^T`` with ``U = D L^T``; this is checked on every
+factorisation. The kernels are compiled with numba, the only implementation of each.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+__all__ = ["GreenCache", "LDLFactor"]
+
+_JIT = {"cache": True, "nogil": True, "boundscheck": False}
+
+
+@numba.njit(**_JIT)
+def _forward_paths(
+    indptr, indices, data, parent, rdiag, starts, dest, scratch, out_idx, out_val, out_len
+):
+    """Sparse forward solves ``z = D^{-1/2} L^{-1} e_p`` for each ``p`` in ``starts``,
+    written to rows ``dest`` of the output blocks.
+
+    ``L`` is strictly lower (CSC, sorted rows); ``scratch`` is all zeros on entry and exit.
+    """
+    for r in range(starts.size):
+        p = starts[r]
+        m = dest[r]
+        k = p
+        length = 0
+        while k >= 0:
+            out_idx[m, length] = k
+            length += 1
+            k = parent[k]
+        out_len[m] = length
+        scratch[p] = 1.0
+        for t in range(length):
+            k = out_idx[m, t]
+            zk = scratch[k]
+            for q in range(indptr[k], indptr[k + 1]):
+                scratch[indices[q]] -= data[q] * zk
+            out_val[m, t] = zk * rdiag[k]
+        for t in range(length):  # restore the all-zero scratch (rows of L lie on the path)
+            k = out_idx[m, t]
+            scratch[k] = 0.0
+            for q in range(indptr[k], indptr[k + 1]):
+                scratch[indices[q]] = 0.0
+
+
+@numba.njit(**_JIT)
+def _dot(idx, val, lens, a, b):
+    """``z_a . z_b`` for two cached root paths (ascending indices, a common suffix)."""
+    ia, ib = 0, 0
+    la, lb = lens[a], lens[b]
+    s = 0.0
+    while ia < la and ib < lb:
+        ka, kb = idx[a, ia], idx[b, ib]
+        if ka == kb:
+            s += val[a, ia] * val[b, ib]
+            ia += 1
+            ib += 1
+        elif ka < kb:
+            ia += 1
+        else:
+            ib += 1
+    return s
+
+
+@numba.njit(**_JIT)
+def gram(idx, val, lens, slots):
+    """``G[S, S]`` from the cached slots of ``S`` (exactly symmetric)."""
+    m = slots.size
+    out = np.empty((m, m))
+    for i in range(m):
+        for j in range(i, m):
+            out[i, j] = out[j, i] = _dot(idx, val, lens, slots[i], slots[j])
+    return out
+
+
+@numba.njit(**_JIT)
+def spd_solve(M, b):
+    """Solve the small symmetric positive definite system ``M x = b`` by Cholesky."""
+    n = b.size
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            raise ValueError("capacitance matrix is not positive definite")
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    x = b.copy()
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+@numba.njit(**_JIT)
+def _back_substitute(indptr, indices, data, x):
+    """Solve ``L^T w = x`` in place (``L`` strictly lower CSC, unit diagonal implied)."""
+    for k in range(x.size - 1, -1, -1):
+        s = x[k]
+        for q in range(indptr[k], indptr[k + 1]):
+            s -= data[q] * x[indices[q]]
+        x[k] = s
+
+
+@numba.njit(**_JIT)
+def combine_paths(idx, val, lens, slots, y, n):
+    """``x = sum_m y_m z_{slots[m]}``, dense in the factor's order."""
+    x = np.zeros(n)
+    for m in range(slots.size):
+        s = slots[m]
+        for t in range(lens[s]):
+            x[idx[s, t]] += y[m] * val[s, t]
+    return x
+
+
+@numba.njit(**_JIT)
+def dot_paths(idx, val, lens, slots, x):
+    """``z_{slots[m]} . x`` for each ``m``: entries of ``G[:, S] y`` at single cells."""
+    out = np.empty(slots.size)
+    for m in range(slots.size):
+        s = slots[m]
+        acc = 0.0
+        for t in range(lens[s]):
+            acc += val[s, t] * x[idx[s, t]]
+        out[m] = acc
+    return out
+
+
+class LDLFactor:
+    """``P A P^T = L D L^T`` of a symmetric positive definite sparse ``A``, with its
+    elimination tree.
+
+    Parameters
+    ----------
+    A : (n, n) sparse matrix
+        Symmetric positive definite (here: a grid Laplacian with at least one Dirichlet
+        cell per component, or a screened one).
+
+    Attributes
+    ----------
+    pos : (n,) intp array
+        Position of each unknown in the factor's order.
+    height : int
+        Longest root path of the elimination tree (the most non-zeros of one ``z_j``).
+    """
+
+    def __init__(self, A: sp.spmatrix) -> None:
+        A = sp.csc_matrix(A)
+        self.n = A.shape[0]
+        self._A = A
+        lu = spla.splu(
+            A,
+            permc_spec="MMD_AT_PLUS_A",
+            diag_pivot_thresh=0.0,
+            options={"SymmetricMode": True},
+        )
+        if not np.array_equal(lu.perm_r, lu.perm_c):
+            raise RuntimeError("SuperLU pivoted off the diagonal: A is not positive definite")
+        d = lu.U.diagonal()
+        if not np.all(d > 0.0):
+            raise RuntimeError("A is not positive definite (non-positive pivot)")
+        L = sp.tril(lu.L, k=-1, format="csc")
+        L.eliminate_zeros()  # M-matrix: the numeric structure is the symbolic one
+        L.sort_indices()
+        self.indptr = L.indptr.astype(np.int64)
+        self.indices = L.indices.astype(np.int64)
+        self.data = L.data.astype(float)
+        self.rdiag = 1.0 / np.sqrt(d)  # D^{-1/2}
+        self.pos = np.asarray(lu.perm_c, dtype=np.intp)
+        # parent in the elimination tree: the first row below the diagonal
+        nnz_col = np.diff(self.indptr)
+        self.parent = np.full(self.n, -1, dtype=np.int64)
+        has = nnz_col > 0
+        self.parent[has] = self.indices[self.indptr[:-1][has]]
+        depth = np.zeros(self.n, dtype=np.int64)
+        for k in range(self.n - 1, -1, -1):  # parents come after their children
+            if self.parent[k] >= 0:
+                depth[k] = depth[self.parent[k]] + 1
+        self.height = int(depth.max()) + 1 if self.n else 0
+        self._scratch = np.zeros(self.n)
+
+    def __getstate__(self) -> dict:
+        # Keep the matrix and factor again on load: the pickle stays small.
+        return {"A": self._A}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["A"])
+
+    @property
+    def nnz(self) -> int:
+        """Non-zeros of ``L`` below the diagonal."""
+        return int(self.data.size)
+
+    def forward_paths(self, unknowns: np.ndarray, dest: np.ndarray, idx, val, lens) -> None:
+        """Write ``z_j`` for each unknown ``j`` into rows ``dest`` of ``idx, val, lens``."""
+        starts = self.pos[np.asarray(unknowns, dtype=np.intp)].astype(np.int64)
+        _forward_paths(
+            self.indptr, self.indices, self.data, self.parent, self.rdiag,
+            starts, np.asarray(dest, dtype=np.int64), self._scratch, idx, val, lens,
+        )  # fmt: skip
+
+    def expand(self, x: np.ndarray) -> np.ndarray:
+        """``P^T L^{-T} D^{-1/2} x`` on every unknown: ``G[:, S] y`` from
+        ``x = sum_j y_j z_j`` (one dense back substitution)."""
+        w = x * self.rdiag
+        _back_substitute(self.indptr, self.indices, self.data, w)
+        return w[self.pos]
+
+
+class GreenCache:
+    """Bounded LRU store of the sparse ``z_j`` of :class:`LDLFactor`, keyed by unknown.
+
+    Vectors live in rows of preallocated ``(capacity, height)`` blocks (indices int32,
+    values float64), so the memory is fixed at construction (:attr:`nbytes`). Lookups are
+    vectorised through a slot table; missing vectors are computed in one kernel call.
+
+    Parameters
+    ----------
+    factor : LDLFactor
+    max_bytes : int
+        Memory bound; the capacity is ``max_bytes // (12 * height)``, at least ``min_columns``.
+    min_columns : int
+        Smallest capacity, so one step's request always fits.
+    """
+
+    def __init__(self, factor: LDLFactor, max_bytes: int = 32 * 2**20, min_columns: int = 64):
+        self.factor = factor
+        self.max_bytes = int(max_bytes)
+        self.min_columns = int(min_columns)
+        width = max(factor.height, 1)
+        self.capacity = max(min_columns, int(max_bytes // (12 * width)))
+        self.idx = np.zeros((self.capacity, width), dtype=np.int32)
+        self.val = np.zeros((self.capacity, width))
+        self.lens = np.zeros(self.capacity, dtype=np.int64)
+        self._slot_of = np.full(factor.n, -1, dtype=np.intp)
+        self._owner = np.full(self.capacity, -1, dtype=np.intp)
+        self._stamp = np.zeros(self.capacity, dtype=np.int64)
+        self._clock = 0
+        self._filled = 0
+        self.hits = 0
+        self.misses = 0
+
+    def __getstate__(self) -> dict:
+        # Vectors are recomputed on demand (exactly, by the same kernel).
+        return {
+            "factor": self.factor,
+            "max_bytes": self.max_bytes,
+            "min_columns": self.min_columns,
+            "hits": self.hits,
+            "misses": self.misses,
+        }
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["factor"], state["max_bytes"], state["min_columns"])
+        self.hits, self.misses = state["hits"], state["misses"]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the blocks."""
+        return int(self.idx.nbytes + self.val.nbytes + self.lens.nbytes)
+
+    def slots(self, unknowns: np.ndarray) -> np.ndarray:
+        """Slots holding ``z_j`` for ``unknowns`` (computing the missing ones)."""
+        unknowns = np.asarray(unknowns, dtype=np.intp)
+        if unknowns.size > self.capacity:
+            raise ValueError(
+                f"{unknowns.size} vectors requested at once but the cache holds "
+                f"{self.capacity}; raise max_bytes"
+            )
+        self._clock += 1
+        out = self._slot_of[unknowns]
+        miss = out < 0
+        n_miss = int(miss.sum())
+        self.hits += unknowns.size - n_miss
+        if n_miss:
+            new = np.unique(unknowns[miss])
+            self.misses += new.size
+            self._stamp[out[~miss]] = self._clock  # protect the hits from eviction
+            take = np.arange(self._filled, min(self._filled + new.size, self.capacity))
+            self._filled += take.size
+            self._stamp[take] = self._clock
+            rest = new.size - take.size
+            if rest:  # evict the least recently used (never a slot requested now)
+                old = np.argpartition(self._stamp, rest - 1)[:rest]
+                self._slot_of[self._owner[old]] = -1
+                take = np.concatenate([take, old])
+            self.factor.forward_paths(new, take, self.idx, self.val, self.lens)
+            self._owner[take] = new
+            self._slot_of[new] = take
+            out = self._slot_of[unknowns]
+        self._stamp[out] = self._clock
+        return out
+
+    def gram(self, unknowns: np.ndarray) -> np.ndarray:
+        """``G[S, S]`` for unknowns ``S`` (exactly symmetric)."""
+        return gram(self.idx, self.val, self.lens, self.slots(unknowns))
+
+    def combine(self, unknowns: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``x = sum_j y_j z_j`` over unknowns ``j``: ``G[:, S] y`` in the factor's space."""
+        return combine_paths(
+            self.idx, self.val, self.lens, self.slots(unknowns), np.asarray(y, float), self.factor.n
+        )
+
+    def read(self, unknowns: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """``(G[:, S] y)[unknowns]`` from :meth:`combine`'s ``x``: one sparse dot per cell."""
+        return dot_paths(self.idx, self.val, self.lens, self.slots(unknowns), x)
