@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from .kernels import cast_rays, observe
 from .sim import PursuitSim
 
 __all__ = ["FieldFeatures", "RayCaster", "observation_size", "observations", "state", "state_size"]
@@ -58,23 +59,23 @@ class RayCaster:
         self.dist = np.arange(1, int(np.ceil(reach / step)) + 1) * step
         self.dist = np.minimum(self.dist, ray_range)
         ang = 2 * np.pi * np.arange(n_rays) / max(n_rays, 1)
-        self.offsets = (
+        self.offsets = np.ascontiguousarray(
             self.dist[None, :, None] * np.stack([np.cos(ang), np.sin(ang)], -1)[:, None, :]
         )
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
         """``(n, K)`` ranges in [0, 1] for points ``(n, 2)``."""
-        if self.n_rays == 0:
-            return np.zeros((len(positions), 0))
-        pts = positions[:, None, None, :] + self.offsets[None]
-        blocked = ~self.ws.is_free(pts)  # (n, K, S)
-        first = np.where(blocked.any(-1), blocked.argmax(-1), len(self.dist))
-        rng = np.where(
-            first < len(self.dist), self.dist[np.minimum(first, len(self.dist) - 1)], self.ray_range
-        )
-        # the segment before the first blocked sample is free: report its start
-        rng = np.where(first < len(self.dist), rng - 0.5 * self.ws.cell_size, rng)
-        return np.clip(rng / self.ray_range, 0.0, 1.0)
+        return self.cast(np.ascontiguousarray(positions, dtype=float)[None])[0]
+
+    def cast(self, positions: np.ndarray) -> np.ndarray:
+        """``(B, n, K)`` ranges for the points ``(B, n, 2)`` of a batch of envs."""
+        out = np.empty(positions.shape[:2] + (self.n_rays,))
+        ws = self.ws
+        cast_rays(
+            positions, self.offsets, self.dist, self.ray_range, ws.occupancy, ws.cell_size,
+            ws.width, ws.height, out,
+        )  # fmt: skip
+        return out
 
 
 class FieldFeatures:
@@ -119,26 +120,18 @@ def observations(
     field: FieldFeatures | None = None,
 ) -> np.ndarray:
     """Observations of every agent, ``(N, 6 + 5 N + K [+ 3])`` float32 (rows of inactive agents too)."""
-    ws = sim.workspace
     n = len(sim.agent_ids)
-    pos, vel, act = sim.positions, sim.velocities, sim.active
-    diag = float(np.hypot(ws.width, ws.height))
-    out = np.zeros((n, observation_size(n, rays.n_rays, field is not None)))
-    out[:, 0] = 2 * pos[:, 0] / ws.width - 1
-    out[:, 1] = 2 * pos[:, 1] / ws.height - 1
-    out[:, 2:4] = vel / v_ref
-    out[:, 4] = np.where(np.arange(n) < sim.n_pursuers, 1.0, -1.0)
-    out[:, 5] = max(0.0, 1.0 - sim.time / horizon)
-    rel_p = (pos[None, :, :] - pos[:, None, :]) / diag  # [i, j] = p_j - p_i
-    rel_v = (vel[None, :, :] - vel[:, None, :]) / (2 * v_ref)
-    present = act[None, :] & ~np.eye(n, dtype=bool)
-    others = np.concatenate([rel_p, rel_v, present[..., None].astype(float)], axis=-1)
-    others *= present[..., None]
-    out[:, 6 : 6 + 5 * n] = others.reshape(n, 5 * n)
-    out[:, 6 + 5 * n : 6 + 5 * n + rays.n_rays] = rays(pos)
+    pos = np.ascontiguousarray(sim.positions)[None]
+    out = np.empty((1, n, observation_size(n, rays.n_rays, field is not None)))
+    time_left = np.array([max(0.0, 1.0 - sim.time / horizon)])
+    ws = sim.workspace
+    observe(
+        pos, np.ascontiguousarray(sim.velocities)[None], sim.active[None], time_left,
+        sim.n_pursuers, ws.width, ws.height, v_ref, rays.cast(pos), out,
+    )  # fmt: skip
     if field is not None:
-        out[:, 6 + 5 * n + rays.n_rays :] = field()
-    return np.clip(out, -1.0, 1.0).astype(np.float32)
+        out[0, :, 6 + 5 * n + rays.n_rays :] = np.clip(field(), -1.0, 1.0)
+    return out[0].astype(np.float32)
 
 
 def state(sim: PursuitSim, v_ref: float, horizon: float) -> np.ndarray:

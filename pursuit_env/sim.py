@@ -13,8 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from .config import EnvConfig
-from .workspace import Workspace
+from .kernels import move_and_capture
+from .workspace import WALL_MARGIN, Workspace
 
 __all__ = ["PursuitSim", "SimView", "closest_approach"]
 
@@ -23,14 +25,10 @@ def closest_approach(p0: np.ndarray, p1: np.ndarray, e0: np.ndarray, e1: np.ndar
     """Smallest distance between every pursuer and evader while both move linearly.
 
     ``p0, p1``: pursuers' start and end ``(n_p, 2)``; ``e0, e1``: evaders' ``(n_e, 2)``.
-    Returns ``(n_p, n_e)``.
+    Returns ``(n_p, n_e)`` (the kernel the step uses, :func:`pursuit_env.kernels.closest_approach`).
     """
-    r0 = e0[None, :, :] - p0[:, None, :]
-    dr = (e1[None, :, :] - p1[:, None, :]) - r0
-    dd = np.einsum("ijk,ijk->ij", dr, dr)
-    s = np.where(dd > 0, -np.einsum("ijk,ijk->ij", r0, dr) / np.where(dd > 0, dd, 1.0), 0.0)
-    s = np.clip(s, 0.0, 1.0)
-    return np.linalg.norm(r0 + s[..., None] * dr, axis=-1)
+    args = (np.ascontiguousarray(a, dtype=float).reshape(-1, 2) for a in (p0, p1, e0, e1))
+    return kernels.closest_approach(*args)
 
 
 @dataclass(frozen=True)
@@ -167,26 +165,19 @@ class PursuitSim:
         first time). With ``terminate_on_capture`` they become inactive.
         """
         cfg = self.config
-        dt = cfg.dt
-        disp = (dt * self.speeds)[:, None] * actions
-        disp[~self.active] = 0.0
-        old = self.positions
-        new = self.workspace.clip_motion(old, disp)
-        self.velocities = (new - old) / dt
-        self.positions = new
         self.step_count += 1
-        np_ = self.n_pursuers
-        d = closest_approach(old[:np_], new[:np_], old[np_:], new[np_:])
-        act_p, act_e = self.active[:np_], self.active[np_:]
-        hit = (d <= cfg.capture_radius) & act_p[:, None] & act_e[None, :]
-        newly = hit.any(axis=0) & ~self.captured
-        self.captured |= newly
-        self.capture_times[newly] = self.step_count * dt
-        if cfg.terminate_on_capture:
-            self.active[np_:] &= ~newly
-            if not self.active[np_:].any():
-                self.active[:np_] = False
-        return newly
+        pos = self.positions.copy()[None]
+        vel = np.empty_like(pos)
+        newly = np.empty((1, self.n_evaders), dtype=bool)
+        move_and_capture(
+            pos, np.ascontiguousarray(actions, dtype=float)[None], self.speeds,
+            self.active[None], self.captured[None], self.capture_times[None],
+            np.array([self.step_count]), self.n_pursuers, cfg.dt, cfg.capture_radius,
+            cfg.terminate_on_capture, self.workspace.occupancy, self.workspace.cell_size,
+            WALL_MARGIN * self.workspace.cell_size, vel, newly,
+        )  # fmt: skip
+        self.positions, self.velocities = pos[0], vel[0]
+        return newly[0]
 
     # ---------------------------------------------------------------- queries
 

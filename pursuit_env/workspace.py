@@ -20,10 +20,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
+import numba
 import numpy as np
 from scipy import ndimage
 
 from ._validate import positive
+from .kernels import clip_moves
 
 __all__ = [
     "Circle",
@@ -40,7 +42,21 @@ MAX_CELLS = 2048 * 2048
 
 # Clipped motion stops this fraction of a cell short of a blocked face, so that a
 # clipped point is never on the face itself (where floor() would put it inside).
-_WALL_MARGIN = 1e-6
+WALL_MARGIN = 1e-6
+
+
+@numba.njit(cache=True, nogil=True)
+def _free_component(p, occ, comps, h, width, height, out):
+    """Component label of each point of ``p`` (m, 2): 0 where not free."""
+    ny, nx = occ.shape
+    for r in range(p.shape[0]):
+        x, y = p[r, 0], p[r, 1]
+        if not (x >= 0.0 and x < width and y >= 0.0 and y < height):  # also NaN
+            out[r] = 0
+            continue
+        ix = min(max(math.floor(x / h), 0), nx - 1)
+        iy = min(max(math.floor(y / h), 0), ny - 1)
+        out[r] = 0 if occ[iy, ix] else comps[iy, ix]
 
 
 # --------------------------------------------------------------------------- shapes
@@ -337,15 +353,7 @@ class Workspace:
 
         Vectorised over any leading shape; non-finite points are not free.
         """
-        p = self._as_points(points)
-        inside = (
-            np.isfinite(p).all(axis=-1)
-            & (p[..., 0] >= 0.0)
-            & (p[..., 0] < self.width)
-            & (p[..., 1] >= 0.0)
-            & (p[..., 1] < self.height)
-        )
-        return inside & ~self.occupancy[self.cell_of(p)]
+        return self.component_of(points) > 0
 
     def clip_motion(self, start: np.ndarray, displacement: np.ndarray) -> np.ndarray:
         """End points of moves ``start -> start + displacement`` that never enter clutter.
@@ -372,28 +380,7 @@ class Workspace:
         if not self.is_free(p).all():
             raise ValueError("clip_motion needs start points in free space")
         h = self.cell_size
-        n_sub = max(1, int(np.ceil(np.abs(d).max(initial=0.0) / (0.5 * h))))
-        step = d / n_sub
-        occ = self.occupancy
-        margin = _WALL_MARGIN * h
-        for _ in range(n_sub):
-            for axis in (0, 1):
-                iy, ix = self.cell_of(p)
-                cur = (iy, ix)[1 - axis]
-                q = p[:, axis] + step[:, axis]
-                nxt = np.floor(q / h).astype(np.intp)
-                n_axis = occ.shape[1 - axis]
-                nxt_c = np.clip(nxt, 0, n_axis - 1)
-                blocked = occ[iy, nxt_c] if axis == 0 else occ[nxt_c, ix]
-                blocked |= (nxt < 0) | (nxt >= n_axis)
-                moved_up = nxt > cur
-                moved_down = nxt < cur
-                hit = blocked & (moved_up | moved_down)
-                # stop short of the face, but never behind the start (a start may already
-                # lie closer to the face than the margin)
-                q = np.where(hit & moved_up, np.maximum((cur + 1) * h - margin, p[:, axis]), q)
-                q = np.where(hit & moved_down, np.minimum(cur * h + margin, p[:, axis]), q)
-                p[:, axis] = q
+        clip_moves(p[None], np.ascontiguousarray(d)[None], self.occupancy, h, WALL_MARGIN * h)
         return p.reshape(np.shape(start))
 
     # ---------------------------------------------------------------- topology
@@ -413,7 +400,12 @@ class Workspace:
     def component_of(self, points: np.ndarray) -> np.ndarray:
         """Free-space component label of each point (0 where the point is not free)."""
         p = self._as_points(points)
-        return np.where(self.is_free(p), self.components[self.cell_of(p)], 0)
+        flat = np.ascontiguousarray(p, dtype=float).reshape(-1, 2)
+        out = np.empty(flat.shape[0], dtype=self.components.dtype)
+        _free_component(
+            flat, self.occupancy, self.components, self.cell_size, self.width, self.height, out
+        )
+        return out.reshape(p.shape[:-1])
 
     def random_free_points(
         self, rng: np.random.Generator, n: int, component: int | None = None

@@ -9,9 +9,11 @@ gradients are taken from ``U``.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .._validate import positive
@@ -27,6 +29,68 @@ class FieldSample:
     gradient: np.ndarray
     time_derivative: np.ndarray
     time_derivative_gradient: np.ndarray
+
+
+# The bilinear corners (dy, dx) and, per corner, the 5-point stencil: self, east, west,
+# north, south.
+_CORNERS = ((0, 0), (0, 1), (1, 0), (1, 1))
+_STENCIL = ((0, 0), (0, 1), (0, -1), (1, 0), (-1, 0))
+
+
+@numba.njit(cache=True, nogil=True)
+def _stencil(p, h, ny, nx):
+    """Cells read by :meth:`PotentialField._sample` ``(m, 20)`` and the bilinear weights."""
+    m = p.shape[0]
+    flat = np.empty((m, 20), dtype=np.intp)
+    wgt = np.empty((m, 4))
+    for r in range(m):
+        fx = p[r, 0] / h - 0.5
+        fy = p[r, 1] / h - 0.5
+        ix0 = min(max(math.floor(fx), 0), nx - 2)
+        iy0 = min(max(math.floor(fy), 0), ny - 2)
+        tx = min(max(fx - ix0, 0.0), 1.0)
+        ty = min(max(fy - iy0, 0.0), 1.0)
+        wgt[r, 0] = (1 - ty) * (1 - tx)
+        wgt[r, 1] = (1 - ty) * tx
+        wgt[r, 2] = ty * (1 - tx)
+        wgt[r, 3] = ty * tx
+        for c in range(4):
+            cy, cx = iy0 + _CORNERS[c][0], ix0 + _CORNERS[c][1]
+            for s in range(5):
+                sy = min(max(cy + _STENCIL[s][0], 0), ny - 1)
+                sx = min(max(cx + _STENCIL[s][1], 0), nx - 1)
+                flat[r, 5 * c + s] = sy * nx + sx
+    return flat, wgt
+
+
+@numba.njit(cache=True, nogil=True)
+def _combine(vals, flat, occupancy, wgt, h, neumann):
+    """``U`` and ``grad U`` from the stencil values (ghosts: 0 behind a Dirichlet wall, a
+    mirror behind a Neumann wall); corners in blocked cells are left out."""
+    m = vals.shape[0]
+    u = np.zeros(m)
+    grad = np.zeros((m, 2))
+    v = np.empty(5)
+    for r in range(m):
+        total = 0.0
+        for c in range(4):
+            if not occupancy[flat[r, 5 * c]]:
+                total += wgt[r, c]
+        if not total > 0.0:
+            continue
+        for c in range(4):
+            if occupancy[flat[r, 5 * c]]:
+                continue
+            for s in range(5):
+                if occupancy[flat[r, 5 * c + s]]:
+                    v[s] = vals[r, 5 * c] if neumann else 0.0
+                else:
+                    v[s] = vals[r, 5 * c + s]
+            w = wgt[r, c] / total
+            u[r] += w * v[0]
+            grad[r, 0] += w * ((v[1] - v[2]) / (2 * h))
+            grad[r, 1] += w * ((v[3] - v[4]) / (2 * h))
+    return u, grad
 
 
 class PotentialField(ABC):
@@ -173,37 +237,12 @@ class PotentialField(ABC):
         behind a Neumann wall). Corners in blocked cells are left out of the interpolation.
         """
         ws = self.workspace
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        h = ws.cell_size
-        ny, nx = ws.shape
-        fx = p[:, 0] / h - 0.5
-        fy = p[:, 1] / h - 0.5
-        ix0 = np.clip(np.floor(fx).astype(np.intp), 0, nx - 2)
-        iy0 = np.clip(np.floor(fy).astype(np.intp), 0, ny - 2)
-        tx = np.clip(fx - ix0, 0.0, 1.0)
-        ty = np.clip(fy - iy0, 0.0, 1.0)
-        # corners (m, 4): (0,0), (0,1), (1,0), (1,1) as (dy, dx)
-        cy = iy0[:, None] + np.array([0, 0, 1, 1])
-        cx = ix0[:, None] + np.array([0, 1, 0, 1])
-        wgt = np.stack([(1 - ty) * (1 - tx), (1 - ty) * tx, ty * (1 - tx), ty * tx], axis=1)
-        # stencil (m, 4, 5): self, east, west, north, south
-        sy = np.clip(cy[..., None] + np.array([0, 0, 0, 1, -1]), 0, ny - 1)
-        sx = np.clip(cx[..., None] + np.array([0, 1, -1, 0, 0]), 0, nx - 1)
-        flat = sy * nx + sx
+        p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        flat, wgt = _stencil(p, ws.cell_size, *ws.shape)
         vals = self._u_at(flat.ravel(), previous).reshape(flat.shape)
-        blocked = ws.occupancy.ravel()[flat]
-        if self.boundary == "neumann":
-            vals = np.where(blocked, vals[..., :1], vals)
-        else:
-            vals = np.where(blocked, 0.0, vals)
-        gx = (vals[..., 1] - vals[..., 2]) / (2 * h)
-        gy = (vals[..., 3] - vals[..., 4]) / (2 * h)
-        wgt = np.where(blocked[..., 0], 0.0, wgt)
-        total = wgt.sum(axis=1, keepdims=True)
-        wgt = np.divide(wgt, total, out=np.zeros_like(wgt), where=total > 0)
-        u = np.sum(wgt * vals[..., 0], axis=1)
-        grad = np.stack([np.sum(wgt * gx, axis=1), np.sum(wgt * gy, axis=1)], axis=1)
-        return u, grad
+        return _combine(
+            vals, flat, ws.occupancy.ravel(), wgt, ws.cell_size, self.boundary == "neumann"
+        )
 
     def value(self, points: np.ndarray) -> np.ndarray:
         """``V`` at continuous points ``(..., 2)`` (bilinear over free cell centres)."""

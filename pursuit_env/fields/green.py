@@ -59,40 +59,40 @@ def _forward_paths(
             for q in range(indptr[k], indptr[k + 1]):
                 scratch[indices[q]] -= data[q] * zk
             out_val[m, t] = zk * rdiag[k]
-        for t in range(length):  # restore the all-zero scratch (rows of L lie on the path)
-            k = out_idx[m, t]
-            scratch[k] = 0.0
-            for q in range(indptr[k], indptr[k + 1]):
-                scratch[indices[q]] = 0.0
+        for t in range(length):  # restore the all-zero scratch: every row of L[:, k]
+            scratch[out_idx[m, t]] = 0.0  # is an ancestor of k, so it lies on the path
 
 
 @numba.njit(**_JIT)
-def _dot(idx, val, lens, a, b):
-    """``z_a . z_b`` for two cached root paths (ascending indices, a common suffix)."""
-    ia, ib = 0, 0
-    la, lb = lens[a], lens[b]
-    s = 0.0
-    while ia < la and ib < lb:
-        ka, kb = idx[a, ia], idx[b, ib]
-        if ka == kb:
-            s += val[a, ia] * val[b, ib]
-            ia += 1
-            ib += 1
-        elif ka < kb:
-            ia += 1
-        else:
-            ib += 1
-    return s
+def gram(idx, val, lens, slots, mark):
+    """``G[S, S] = Z Z^T`` from the cached slots of ``S`` (exactly symmetric).
 
-
-@numba.njit(**_JIT)
-def gram(idx, val, lens, slots):
-    """``G[S, S]`` from the cached slots of ``S`` (exactly symmetric)."""
+    ``Z`` holds the vectors densely over the union of their root paths (which overlap:
+    paths of nearby cells merge low in the tree). ``mark`` is an all ``-1`` scratch of
+    length ``n``, restored on exit.
+    """
     m = slots.size
-    out = np.empty((m, m))
+    union = np.empty(m * idx.shape[1], dtype=np.int64)
+    nu = 0
     for i in range(m):
-        for j in range(i, m):
-            out[i, j] = out[j, i] = _dot(idx, val, lens, slots[i], slots[j])
+        s = slots[i]
+        for t in range(lens[s]):
+            k = idx[s, t]
+            if mark[k] < 0:
+                mark[k] = nu
+                union[nu] = k
+                nu += 1
+    Z = np.zeros((m, nu))
+    for i in range(m):
+        s = slots[i]
+        for t in range(lens[s]):
+            Z[i, mark[idx[s, t]]] = val[s, t]
+    for j in range(nu):
+        mark[union[j]] = -1
+    out = Z @ Z.T
+    for i in range(m):  # exactly symmetric (BLAS may sum the two triangles differently)
+        for j in range(i + 1, m):
+            out[j, i] = out[i, j]
     return out
 
 
@@ -268,6 +268,7 @@ class GreenCache:
         self.val = np.zeros((self.capacity, width))
         self.lens = np.zeros(self.capacity, dtype=np.int64)
         self._slot_of = np.full(factor.n, -1, dtype=np.intp)
+        self._mark = np.full(factor.n, -1, dtype=np.int64)
         self._owner = np.full(self.capacity, -1, dtype=np.intp)
         self._stamp = np.zeros(self.capacity, dtype=np.int64)
         self._clock = 0
@@ -328,7 +329,7 @@ class GreenCache:
 
     def gram(self, unknowns: np.ndarray) -> np.ndarray:
         """``G[S, S]`` for unknowns ``S`` (exactly symmetric)."""
-        return gram(self.idx, self.val, self.lens, self.slots(unknowns))
+        return gram(self.idx, self.val, self.lens, self.slots(unknowns), self._mark)
 
     def combine(self, unknowns: np.ndarray, y: np.ndarray) -> np.ndarray:
         """``x = sum_j y_j z_j`` over unknowns ``j``: ``G[:, S] y`` in the factor's space."""

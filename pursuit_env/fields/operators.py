@@ -11,8 +11,10 @@ definite on every component that touches a Dirichlet cell.
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -140,24 +142,44 @@ def disc_weights(
     weight : (m,) float array
         Their weights in (0, 1].
     """
-    h = workspace.cell_size
-    ny, nx = workspace.shape
-    reach = int(np.ceil(radius / h + 1.0))
-    span = np.arange(-reach, reach + 1)
-    acc: dict[int, float] = {}
-    for cx, cy in np.asarray(centres, dtype=float).reshape(-1, 2):
-        iy = int(np.floor(cy / h)) + span
-        ix = int(np.floor(cx / h)) + span
-        iy = iy[(iy >= 0) & (iy < ny)]
-        ix = ix[(ix >= 0) & (ix < nx)]
-        dy = (iy + 0.5) * h - cy
-        dx = (ix + 0.5) * h - cx
-        d = np.sqrt(dy[:, None] ** 2 + dx[None, :] ** 2)
-        w = np.clip((radius - d) / h + 0.5, 0.0, 1.0)
-        w = np.where(eligible[np.ix_(iy, ix)], w, 0.0)
-        for a, b in zip(*np.nonzero(w > 0.0), strict=True):
-            f = int(iy[a] * nx + ix[b])
-            acc[f] = max(acc.get(f, 0.0), float(w[a, b]))
-    flat = np.fromiter(sorted(acc), dtype=np.intp, count=len(acc))
-    weight = np.array([acc[f] for f in flat.tolist()], dtype=float)
-    return flat, weight
+    c = np.ascontiguousarray(centres, dtype=float).reshape(-1, 2)
+    return _disc_weights(c, float(radius), workspace.cell_size, eligible)
+
+
+@numba.njit(cache=True, nogil=True)
+def _disc_weights(centres, radius, h, eligible):
+    ny, nx = eligible.shape
+    reach = math.ceil(radius / h + 1.0)
+    side = 2 * reach + 1
+    flat = np.empty(centres.shape[0] * side * side, dtype=np.intp)
+    wts = np.empty(flat.size)
+    m = 0
+    for k in range(centres.shape[0]):
+        cx, cy = centres[k, 0], centres[k, 1]
+        by, bx = math.floor(cy / h), math.floor(cx / h)
+        for iy in range(by - reach, by + reach + 1):
+            if iy < 0 or iy >= ny:
+                continue
+            dy = (iy + 0.5) * h - cy
+            for ix in range(bx - reach, bx + reach + 1):
+                if ix < 0 or ix >= nx or not eligible[iy, ix]:
+                    continue
+                dx = (ix + 0.5) * h - cx
+                w = min(max((radius - math.sqrt(dy * dy + dx * dx)) / h + 0.5, 0.0), 1.0)
+                if w > 0.0:
+                    flat[m] = iy * nx + ix
+                    wts[m] = w
+                    m += 1
+    order = np.argsort(flat[:m])
+    out_f = np.empty(m, dtype=np.intp)
+    out_w = np.empty(m)
+    n = 0
+    for t in range(m):  # sorted; a cell under several discs takes the largest weight
+        f, w = flat[order[t]], wts[order[t]]
+        if n > 0 and out_f[n - 1] == f:
+            out_w[n - 1] = max(out_w[n - 1], w)
+        else:
+            out_f[n] = f
+            out_w[n] = w
+            n += 1
+    return out_f[:n], out_w[:n]

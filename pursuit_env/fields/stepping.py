@@ -32,6 +32,18 @@ from .operators import Boundary
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
+def _stencil_pass(U, out, mk, dk, nx, a, b, c):
+    """``out = mask (a U + b out + c (-A U))`` over rows 1 .. ny-2 (``mk``, ``dk``: the mask
+    and the diagonal of ``A`` on those rows). Shifted slices, so the loop vectorises."""
+    size = U.size
+    uc, ue, uw = U[nx : size - nx], U[nx + 1 : size - nx + 1], U[nx - 1 : size - nx - 1]
+    un, us, oc = U[2 * nx :], U[: size - 2 * nx], out[nx : size - nx]
+    for i in range(uc.size):
+        lap = ue[i] + uw[i] + un[i] + us[i] - dk[i] * uc[i]
+        oc[i] = mk[i] * (a * uc[i] + b * oc[i] + c * lap)
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
 def explicit_substeps(U, U_old, mask, deg, nx, n, a, b, c, disc, w, C):
     """``n`` substeps ``U+ = a U + b U- + c (-A U)`` on the unknowns (``mask`` 1.0, else
     0.0), each followed by the disc rows' relaxation; returns the new ``(U, U-)``.
@@ -44,12 +56,12 @@ def explicit_substeps(U, U_old, mask, deg, nx, n, a, b, c, disc, w, C):
     m = disc.size
     keep = np.empty(m)
     relaxed = np.empty(m)
+    size = U.size
+    mk, dk = mask[nx : size - nx], deg[nx : size - nx]
     for _ in range(n):
         for k in range(m):
             keep[k] = U[disc[k]]
-        for i in range(nx + 1, U.size - nx - 1):  # contiguous and branch-free: vectorises
-            lap = U[i + 1] + U[i - 1] + U[i + nx] + U[i - nx] - deg[i] * U[i]
-            U_old[i] = mask[i] * (a * U[i] + b * U_old[i] + c * lap)
+        _stencil_pass(U, U_old, mk, dk, nx, a, b, c)
         U, U_old = U_old, U
         for k in range(m):
             U[disc[k]] = keep[k]

@@ -1,0 +1,190 @@
+"""Compiled kernels of one env step, batch-native: every array has a leading env axis ``B``.
+
+The single env runs them with ``B = 1`` and :class:`~pursuit_env.vector.BatchedPursuitEnv`
+with ``B`` copies on one map, so a batch and ``B`` separate envs compute every number with
+the same code, in the same order: their results are identical by construction (each env
+of the batch is computed independently of the others). numba is the only implementation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["cast_rays", "clip_moves", "closest_approach", "move_and_capture", "observe"]
+
+_JIT = {"cache": True, "nogil": True}
+
+
+@numba.njit(**_JIT)
+def _clip_agent(p, step, n_sub, occ, h, margin):
+    """Sub-moves of :meth:`~pursuit_env.workspace.Workspace.clip_motion` for one point."""
+    ny, nx = occ.shape
+    for _ in range(n_sub):
+        for axis in range(2):
+            ix = min(max(math.floor(p[0] / h), 0), nx - 1)
+            iy = min(max(math.floor(p[1] / h), 0), ny - 1)
+            cur = ix if axis == 0 else iy
+            n_axis = nx if axis == 0 else ny
+            q = p[axis] + step[axis]
+            nxt = math.floor(q / h)
+            nxt_c = min(max(nxt, 0), n_axis - 1)
+            blocked = occ[iy, nxt_c] if axis == 0 else occ[nxt_c, ix]
+            blocked = blocked or nxt < 0 or nxt >= n_axis
+            if blocked and nxt > cur:  # stop short of the face, never behind the start
+                q = max((cur + 1) * h - margin, p[axis])
+            elif blocked and nxt < cur:
+                q = min(cur * h + margin, p[axis])
+            p[axis] = q
+
+
+@numba.njit(**_JIT)
+def clip_moves(points, disp, occ, h, margin):
+    """Clip moves ``points -> points + disp`` (each ``(B, n, 2)``) to free space, in place.
+
+    Each env's move is split into ``ceil(max |disp| / (h / 2))`` sub-moves (the largest
+    over its agents), exactly as one call of ``Workspace.clip_motion`` per env.
+    """
+    step = np.empty(2)
+    for b in range(points.shape[0]):
+        big = 0.0
+        for i in range(points.shape[1]):
+            big = max(big, abs(disp[b, i, 0]), abs(disp[b, i, 1]))
+        n_sub = max(1, math.ceil(big / (0.5 * h)))
+        for i in range(points.shape[1]):
+            step[0] = disp[b, i, 0] / n_sub
+            step[1] = disp[b, i, 1] / n_sub
+            _clip_agent(points[b, i], step, n_sub, occ, h, margin)
+
+
+@numba.njit(**_JIT)
+def _closest(p0, p1, e0, e1):
+    r0x, r0y = e0[0] - p0[0], e0[1] - p0[1]
+    drx = (e1[0] - p1[0]) - r0x
+    dry = (e1[1] - p1[1]) - r0y
+    dd = drx * drx + dry * dry
+    s = -(r0x * drx + r0y * dry) / dd if dd > 0 else 0.0
+    s = min(max(s, 0.0), 1.0)
+    cx, cy = r0x + s * drx, r0y + s * dry
+    return math.sqrt(cx * cx + cy * cy)
+
+
+@numba.njit(**_JIT)
+def closest_approach(p0, p1, e0, e1):
+    """Smallest distance between every pursuer and evader while both move linearly.
+
+    ``p0, p1``: pursuers' start and end ``(n_p, 2)``; ``e0, e1``: evaders' ``(n_e, 2)``.
+    Returns ``(n_p, n_e)``.
+    """
+    out = np.empty((p0.shape[0], e0.shape[0]))
+    for i in range(p0.shape[0]):
+        for j in range(e0.shape[0]):
+            out[i, j] = _closest(p0[i], p1[i], e0[j], e1[j])
+    return out
+
+
+@numba.njit(**_JIT)
+def move_and_capture(
+    pos, actions, speeds, active, captured, capture_times, step_count, n_pursuers, dt,
+    capture_radius, terminate, occ, h, margin, vel, newly,
+):  # fmt: skip
+    """One kinematic step of every env: move, clip, detect captures (closest approach).
+
+    ``pos`` ``(B, N, 2)`` is updated in place, ``vel`` and ``newly`` ``(B, n_evaders)`` are
+    written; ``active``, ``captured``, ``capture_times`` are updated; ``step_count`` ``(B,)``
+    is the count *after* this step.
+    """
+    B, N = pos.shape[0], pos.shape[1]
+    old = pos.copy()
+    disp = np.zeros_like(pos)
+    for b in range(B):
+        for i in range(N):
+            if active[b, i]:
+                disp[b, i, 0] = (dt * speeds[i]) * actions[b, i, 0]
+                disp[b, i, 1] = (dt * speeds[i]) * actions[b, i, 1]
+    clip_moves(pos, disp, occ, h, margin)
+    for b in range(B):
+        for i in range(N):
+            vel[b, i, 0] = (pos[b, i, 0] - old[b, i, 0]) / dt
+            vel[b, i, 1] = (pos[b, i, 1] - old[b, i, 1]) / dt
+        for e in range(N - n_pursuers):
+            j = n_pursuers + e
+            newly[b, e] = False
+            if not active[b, j] or captured[b, e]:
+                continue
+            for p in range(n_pursuers):
+                if not active[b, p]:
+                    continue
+                if _closest(old[b, p], pos[b, p], old[b, j], pos[b, j]) <= capture_radius:
+                    newly[b, e] = True
+            if newly[b, e]:
+                captured[b, e] = True
+                capture_times[b, e] = step_count[b] * dt
+        if terminate:
+            any_left = False
+            for e in range(N - n_pursuers):
+                if newly[b, e]:
+                    active[b, n_pursuers + e] = False
+                any_left = any_left or active[b, n_pursuers + e]
+            if not any_left:
+                for p in range(n_pursuers):
+                    active[b, p] = False
+
+
+@numba.njit(**_JIT)
+def cast_rays(pos, offsets, dist, ray_range, occ, h, width, height, out):
+    """Range to clutter along rays ``offsets`` ``(K, S, 2)`` from ``pos`` ``(B, N, 2)``,
+    scaled to [0, 1], written to ``out`` ``(B, N, K)``.
+
+    A ray reports the start of the segment before its first blocked sample (half a cell
+    short of it), or ``ray_range`` when every sample is free.
+    """
+    ny, nx = occ.shape
+    for b in range(pos.shape[0]):
+        for i in range(pos.shape[1]):
+            for k in range(offsets.shape[0]):
+                r = ray_range
+                for s in range(offsets.shape[1]):
+                    x = pos[b, i, 0] + offsets[k, s, 0]
+                    y = pos[b, i, 1] + offsets[k, s, 1]
+                    free = x >= 0.0 and x < width and y >= 0.0 and y < height
+                    if free:
+                        ix = min(max(math.floor(x / h), 0), nx - 1)
+                        iy = min(max(math.floor(y / h), 0), ny - 1)
+                        free = not occ[iy, ix]
+                    if not free:
+                        r = dist[s] - 0.5 * h
+                        break
+                out[b, i, k] = min(max(r / ray_range, 0.0), 1.0)
+
+
+@numba.njit(**_JIT)
+def observe(pos, vel, active, time_left, n_pursuers, width, height, v_ref, rays, out):
+    """Observations ``(B, N, 6 + 5 N + K)`` (see :mod:`~pursuit_env.observations`) from the
+    state and the ray ranges ``rays`` ``(B, N, K)``; float64, clipped to [-1, 1]."""
+    B, N, K = rays.shape
+    diag = math.hypot(width, height)
+    for b in range(B):
+        for i in range(N):
+            o = out[b, i]
+            o[:] = 0.0
+            o[0] = 2 * pos[b, i, 0] / width - 1
+            o[1] = 2 * pos[b, i, 1] / height - 1
+            o[2] = vel[b, i, 0] / v_ref
+            o[3] = vel[b, i, 1] / v_ref
+            o[4] = 1.0 if i < n_pursuers else -1.0
+            o[5] = time_left[b]
+            for j in range(N):
+                if j == i or not active[b, j]:
+                    continue
+                o[6 + 5 * j] = (pos[b, j, 0] - pos[b, i, 0]) / diag
+                o[7 + 5 * j] = (pos[b, j, 1] - pos[b, i, 1]) / diag
+                o[8 + 5 * j] = (vel[b, j, 0] - vel[b, i, 0]) / (2 * v_ref)
+                o[9 + 5 * j] = (vel[b, j, 1] - vel[b, i, 1]) / (2 * v_ref)
+                o[10 + 5 * j] = 1.0
+            for k in range(K):
+                o[6 + 5 * N + k] = rays[b, i, k]
+            for q in range(6 + 5 * N + K):
+                o[q] = min(max(o[q], -1.0), 1.0)
