@@ -293,8 +293,8 @@ class PotentialField(ABC):
         """
         ws = self.workspace
         comp = ws.component_of(points)
-        target_comps = np.unique(ws.component_of(self.targets))
-        ok = np.isin(comp, target_comps) & (comp > 0)
+        target_comps = ws.component_of(self.targets).ravel()
+        ok = (comp[..., None] == target_comps).any(axis=-1) & (comp > 0)
         if self._start is not None:
             ok &= comp == ws.component_of(self._start)
         return ok

@@ -33,6 +33,7 @@ import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -70,7 +71,7 @@ class _Operator:
 # (boundary, pinned cell, screening): at most _MAX_OPERATORS per map (LRU).
 _OPERATORS: weakref.WeakKeyDictionary[Workspace, OrderedDict] = weakref.WeakKeyDictionary()
 _MAX_OPERATORS = 4
-#: Reads of more distinct cells than this expand the whole grid instead of dotting paths.
+#: Reads of more cells than this expand the whole grid instead of dotting paths.
 DENSE_READ_CELLS = 256
 #: Memory bound of the Green's path-vector cache per factorised operator.
 COLUMN_CACHE_BYTES = 32 * 2**20
@@ -140,10 +141,26 @@ def rim_of_disc(flat: np.ndarray, w: np.ndarray, nx: int) -> tuple[np.ndarray, n
     A core cell's row is harmonic with every neighbour at ``U = C``, so it solves to ``C``
     without a Dirichlet row of its own; only the rim enters the capacitance system.
     """
-    full = flat[w >= 1.0]
-    nbrs = flat[:, None] + np.array([1, -1, nx, -nx])
-    core = (w >= 1.0) & np.isin(nbrs, full).all(axis=1)
+    core = _core_cells(flat, w, nx)
     return flat[~core], w[~core]
+
+
+@numba.njit(cache=True, nogil=True)
+def _core_cells(flat, w, nx):
+    """Full-weight cells of ``flat`` (sorted) whose four neighbours are full-weight cells."""
+    full = flat[w >= 1.0]
+    core = np.zeros(flat.size, dtype=np.bool_)
+    for k in range(flat.size):
+        if w[k] < 1.0:
+            continue
+        c = flat[k]
+        nb = np.array([c + 1, c - 1, c + nx, c - nx])
+        pos = np.searchsorted(full, nb)
+        ok = True
+        for t in range(4):
+            ok = ok and pos[t] < full.size and full[min(pos[t], full.size - 1)] == nb[t]
+        core[k] = ok
+    return core
 
 
 class HarmonicField(PotentialField):
@@ -233,11 +250,11 @@ class HarmonicField(PotentialField):
         idx = op.cells.index.ravel()[flat]
         ok = idx >= 0
         if ids.size and ok.any():
-            cells, inverse = np.unique(idx[ok], return_inverse=True)
-            if cells.size <= DENSE_READ_CELLS:
-                out[ok] = op.cache.read(cells, x)[inverse]
+            cells = idx[ok]
+            if cells.size <= DENSE_READ_CELLS:  # a sampling stencil: one dot per cell
+                out[ok] = op.cache.read(cells, x)
             else:  # most of the grid: one back substitution (equal to rounding, ~1e-16)
-                out[ok] = op.cache.factor.expand(x)[idx[ok]]
+                out[ok] = op.cache.factor.expand(x)[cells]
         return out
 
     def _u_grid(self) -> np.ndarray:
