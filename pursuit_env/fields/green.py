@@ -253,7 +253,8 @@ class GreenCache:
     ----------
     factor : LDLFactor
     max_bytes : int
-        Memory bound; the capacity is ``max_bytes // (12 * height)``, at least ``min_columns``.
+        Memory bound; the capacity is ``max_bytes // (12 * height + 8)`` vectors, at least
+        ``min_columns``.
     min_columns : int
         Smallest capacity, so one step's request always fits.
     """
@@ -263,7 +264,7 @@ class GreenCache:
         self.max_bytes = int(max_bytes)
         self.min_columns = int(min_columns)
         width = max(factor.height, 1)
-        self.capacity = max(min_columns, int(max_bytes // (12 * width)))
+        self.capacity = max(min_columns, int(max_bytes // (12 * width + 8)))
         self.idx = np.zeros((self.capacity, width), dtype=np.int32)
         self.val = np.zeros((self.capacity, width))
         self.lens = np.zeros(self.capacity, dtype=np.int64)
@@ -298,6 +299,8 @@ class GreenCache:
     def slots(self, unknowns: np.ndarray) -> np.ndarray:
         """Slots holding ``z_j`` for ``unknowns`` (computing the missing ones)."""
         unknowns = np.asarray(unknowns, dtype=np.intp)
+        if unknowns.size and not 0 <= unknowns.min() <= unknowns.max() < self.factor.n:
+            raise ValueError(f"unknowns must lie in [0, {self.factor.n}), got {unknowns}")
         if unknowns.size > self.capacity:
             raise ValueError(
                 f"{unknowns.size} vectors requested at once but the cache holds "

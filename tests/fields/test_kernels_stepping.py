@@ -1,0 +1,145 @@
+"""explicit_substeps (the compiled wave/diffusion substep) against a numpy transcription."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dense import minus_laplacian, unknown_cells
+
+from pursuit_env.fields.harmonic import KAPPA, build_operator
+from pursuit_env.fields.stepping import explicit_substeps
+from pursuit_env.workspace import Workspace
+
+# Two components; with the Neumann pin on the left one, the right one carries no unknowns.
+GRID = """
+############
+#.......#..#
+#..##...#..#
+#..##.#.#..#
+#.......#..#
+############
+"""
+H = 0.5
+START = (0.75, 0.75)  # cell (1, 1), left component
+
+
+def setup(boundary: str, seed: int = 0):
+    """Grid state, the operator's stencil weights, a disc, and a dense -A on the unknowns."""
+    ws = Workspace.from_ascii(GRID, cell_size=H)
+    ny, nx = ws.shape
+    pinned_flat = nx + 1 if boundary == "neumann" else None
+    _, _, deg, unknown = build_operator(ws, boundary, pinned_flat, 0.0)
+    cells, pin = unknown_cells(ws, boundary, START if boundary == "neumann" else None)
+    assert [i * nx + j for i, j in cells] == np.flatnonzero(unknown).tolist()
+    M, _ = minus_laplacian(ws, boundary, cells, pin)
+    flat = np.flatnonzero(unknown)
+    rng = np.random.default_rng(seed)
+    U = np.zeros(ny * nx)
+    U_old = np.zeros(ny * nx)
+    U[flat] = rng.uniform(0.0, 1.0, flat.size)
+    U_old[flat] = U[flat] + rng.normal(0.0, 0.05, flat.size)
+    # a disc of 5 cells, neighbours of one another, one of full weight
+    disc_cells = [(3, 1), (3, 2), (4, 1), (4, 2), (4, 3)]
+    disc = np.array([i * nx + j for i, j in disc_cells], dtype=np.intp)
+    assert unknown.ravel()[disc].all()
+    w = np.array([0.3, 1.0, 0.6, 0.15, 0.9])
+    pos = np.searchsorted(flat, disc)  # disc cells among the unknowns
+    return ws, unknown, deg, M, flat, U, U_old, disc, w, pos
+
+
+def reference(M, flat, U, U_old, n, a, b, c, pos, w, C):
+    """n substeps on the unknowns, written from the definition with a dense -A."""
+    u, u_old = U[flat].copy(), U_old[flat].copy()
+    for _ in range(n):
+        v = a * u + b * u_old + c * (M @ u)
+        v[pos] = u[pos]  # disc cells sit out the substep
+        mv = M @ v  # -A u with the disc restored
+        ud = u[pos]
+        v[pos] = ud + ((1.0 - w) * mv[pos] - w * KAPPA * (ud - C)) / KAPPA
+        u_old, u = u, v
+    return u, u_old
+
+
+def coefficients(kind: str):
+    if kind == "diffusion":
+        return 1.0, 0.0, 0.2
+    g, c2 = 0.3, 0.45
+    return 2.0 / (1.0 + g), -(1.0 - g) / (1.0 + g), c2 / (1.0 + g)
+
+
+def run(U, U_old, unknown, deg, nx, n, abc, disc, w, C):
+    a, b, c = abc
+    return explicit_substeps(
+        U, U_old, unknown.astype(float).ravel(), deg.ravel(), nx, n, a, b, c, disc, w, C
+    )
+
+
+@pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
+@pytest.mark.parametrize("kind", ["diffusion", "wave"])
+@pytest.mark.parametrize("n", [1, 2, 3, 6])
+def test_substeps_match_the_numpy_transcription(boundary, kind, n):
+    ws, unknown, deg, M, flat, U, U_old, disc, w, pos = setup(boundary)
+    abc = coefficients(kind)
+    C = 1.3
+    ref_u, ref_old = reference(M, flat, U, U_old, n, *abc, pos, w, C)
+    U_in, U_old_in = U.copy(), U_old.copy()
+    got_u, got_old = run(U_in, U_old_in, unknown, deg, ws.shape[1], n, abc, disc, w, C)
+    np.testing.assert_allclose(got_u[flat], ref_u, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(got_old[flat], ref_old, rtol=0, atol=1e-13)
+    assert np.abs(ref_u - U[flat]).max() > 1e-2  # the substeps really moved the state
+    off = ~unknown.ravel()
+    assert np.all(got_u[off] == 0.0) and np.all(got_old[off] == 0.0)
+    if boundary == "neumann":  # the pinned start and the whole other component stay 0
+        assert off.sum() == (~ws.free).sum() + 1 + 8  # pin, 4 x 2 right-hand cells
+    # (U, U-) swap roles each substep: the new level is in U's buffer for even n
+    first, second = (U_in, U_old_in) if n % 2 == 0 else (U_old_in, U_in)
+    assert np.shares_memory(got_u, first) and np.shares_memory(got_old, second)
+    if n == 1:  # the previous level is the input, untouched
+        np.testing.assert_array_equal(got_old, U)
+
+
+def test_zero_substeps_return_the_inputs():
+    ws, unknown, deg, _, _, U, U_old, disc, w, _ = setup("dirichlet")
+    U_in, U_old_in = U.copy(), U_old.copy()
+    got_u, got_old = run(
+        U_in, U_old_in, unknown, deg, ws.shape[1], 0, (1.0, 0.0, 0.2), disc, w, 1.0
+    )
+    np.testing.assert_array_equal(got_u, U)
+    np.testing.assert_array_equal(got_old, U_old)
+    assert np.shares_memory(got_u, U_in) and np.shares_memory(got_old, U_old_in)
+
+
+@pytest.mark.parametrize("kind", ["diffusion", "wave"])
+def test_one_call_equals_chained_single_substeps(kind):
+    """n substeps in one call are n calls of one substep, exactly."""
+    ws, unknown, deg, _, _, U, U_old, disc, w, _ = setup("neumann", seed=3)
+    abc = coefficients(kind)
+    nx = ws.shape[1]
+    a_u, a_old = run(U.copy(), U_old.copy(), unknown, deg, nx, 5, abc, disc, w, 0.8)
+    b_u, b_old = U.copy(), U_old.copy()
+    for _ in range(5):
+        b_u, b_old = run(b_u, b_old, unknown, deg, nx, 1, abc, disc, w, 0.8)
+    np.testing.assert_array_equal(a_u, b_u)
+    np.testing.assert_array_equal(a_old, b_old)
+
+
+def test_no_disc_is_the_plain_stencil():
+    """Without a disc the kernel is a U + b U- + c (-A U) on the unknowns, nothing else."""
+    ws, unknown, deg, M, flat, U, U_old, _, _, _ = setup("dirichlet", seed=1)
+    abc = coefficients("wave")
+    none_i, none_w = np.zeros(0, dtype=np.intp), np.zeros(0)
+    got, _ = run(U.copy(), U_old.copy(), unknown, deg, ws.shape[1], 1, abc, none_i, none_w, 1.0)
+    a, b, c = abc
+    ref = a * U[flat] + b * U_old[flat] + c * (M @ U[flat])
+    np.testing.assert_allclose(got[flat], ref, rtol=0, atol=1e-14)
+
+
+def test_full_weight_disc_cells_are_held_at_C():
+    """w = 1 makes the relaxation Dirichlet: the cell takes C whatever its neighbours do."""
+    ws, unknown, deg, _, _, U, U_old, disc, _, _ = setup("dirichlet", seed=2)
+    w = np.ones(disc.size)
+    for n in (1, 4):
+        got, _ = run(
+            U.copy(), U_old.copy(), unknown, deg, ws.shape[1], n, (1.0, 0.0, 0.2), disc, w, 1.7
+        )
+        np.testing.assert_allclose(got[disc], 1.7, rtol=0, atol=1e-15)
