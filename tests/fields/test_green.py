@@ -239,11 +239,11 @@ def test_expand_is_a_solve_with_A():
 
 def test_capacity_from_max_bytes_and_min_columns():
     _, F, _, _, _ = problem("maze-dirichlet")
-    per_column = 12 * F.height
+    per_column = 12 * F.height + 8  # int32 index + float64 value per entry, int64 length
     c = GreenCache(F, max_bytes=per_column * 100 + per_column - 1, min_columns=8)
     assert c.capacity == 100
     assert c.idx.shape == (100, F.height) and c.val.shape == (100, F.height)
-    assert c.nbytes == c.idx.nbytes + c.val.nbytes + c.lens.nbytes
+    assert c.nbytes == c.idx.nbytes + c.val.nbytes + c.lens.nbytes <= per_column * 101
     assert GreenCache(F, max_bytes=per_column * 100, min_columns=300).capacity == 300
     assert GreenCache(F, max_bytes=0, min_columns=8).capacity == 8
     assert GreenCache(F, max_bytes=10**9, min_columns=8).capacity == 10**9 // per_column
