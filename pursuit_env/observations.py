@@ -30,7 +30,15 @@ from gymnasium import spaces
 from .kernels import cast_rays, observe
 from .sim import PursuitSim
 
-__all__ = ["FieldFeatures", "RayCaster", "observation_size", "observations", "state", "state_size"]
+__all__ = [
+    "FieldFeatures",
+    "RayCaster",
+    "batch_observations",
+    "observation_size",
+    "observations",
+    "state",
+    "state_size",
+]
 
 
 def observation_size(n_agents: int, n_rays: int, field: bool = False) -> int:
@@ -121,17 +129,27 @@ def observations(
 ) -> np.ndarray:
     """Observations of every agent, ``(N, 6 + 5 N + K [+ 3])`` float32 (rows of inactive agents too)."""
     n = len(sim.agent_ids)
-    pos = np.ascontiguousarray(sim.positions)[None]
-    out = np.empty((1, n, observation_size(n, rays.n_rays, field is not None)))
-    time_left = np.array([max(0.0, 1.0 - sim.time / horizon)])
+    out = batch_observations(sim, rays, v_ref, horizon, extra=3 if field is not None else 0)[0]
+    if field is not None:
+        out[:, 6 + 5 * n + rays.n_rays :] = np.clip(field(), -1.0, 1.0)
+    return out.astype(np.float32)
+
+
+def batch_observations(
+    sim: PursuitSim, rays: RayCaster, v_ref: float, horizon: float, extra: int = 0
+) -> np.ndarray:
+    """Observations of every agent of every copy of a batched sim, ``(B, N, 6 + 5 N + K +
+    extra)`` float64 in [-1, 1] (the ``extra`` trailing entries left 0)."""
+    n = len(sim.agent_ids)
+    pos = sim.batch_positions
+    out = np.empty((sim.batch, n, observation_size(n, rays.n_rays) + extra))
+    time_left = np.maximum(0.0, 1.0 - (sim.batch_step_count * sim.config.dt) / horizon)
     ws = sim.workspace
     observe(
-        pos, np.ascontiguousarray(sim.velocities)[None], sim.active[None], time_left,
-        sim.n_pursuers, ws.width, ws.height, v_ref, rays.cast(pos), out,
+        pos, sim.batch_velocities, sim.batch_active, time_left, sim.n_pursuers, ws.width,
+        ws.height, v_ref, rays.cast(pos), out,
     )  # fmt: skip
-    if field is not None:
-        out[0, :, 6 + 5 * n + rays.n_rays :] = np.clip(field(), -1.0, 1.0)
-    return out[0].astype(np.float32)
+    return out
 
 
 def state(sim: PursuitSim, v_ref: float, horizon: float) -> np.ndarray:

@@ -17,9 +17,13 @@ __all__ = ["nearest_pursuer_distance", "step_rewards"]
 
 
 def nearest_pursuer_distance(distances: np.ndarray, pursuer_active: np.ndarray) -> np.ndarray:
-    """Per evader, the distance to the nearest active pursuer (inf if none)."""
-    d = np.where(pursuer_active[:, None], distances, np.inf)
-    return d.min(axis=0)
+    """Per evader, the distance to the nearest active pursuer (inf if none).
+
+    ``distances`` ``(..., n_pursuers, n_evaders)``, ``pursuer_active`` ``(..., n_pursuers)``:
+    leading axes are envs of a batch.
+    """
+    d = np.where(pursuer_active[..., :, None], distances, np.inf)
+    return d.min(axis=-2)
 
 
 def step_rewards(
@@ -29,11 +33,14 @@ def step_rewards(
     d_before: np.ndarray,
     d_after: np.ndarray,
 ) -> np.ndarray:
-    """Rewards of all agents ``(n_pursuers + n_evaders,)``, pursuers first."""
+    """Rewards of all agents ``(..., n_pursuers + n_evaders)``, pursuers first.
+
+    Inputs are ``(..., n_evaders)``; leading axes are envs of a batch, each computed alone.
+    """
     r_e = np.where(uncaptured_before, cfg.reward_alive * cfg.dt, 0.0)
     r_e = r_e - cfg.capture_penalty * newly_captured
     if cfg.distance_shaping:
         change = np.where(np.isfinite(d_before) & np.isfinite(d_after), d_after - d_before, 0.0)
         r_e = r_e + cfg.distance_shaping * change * uncaptured_before
-    r_p = np.full(cfg.n_pursuers, -r_e.sum() / cfg.n_pursuers)
-    return np.concatenate([r_p, r_e])
+    r_p = np.repeat(-r_e.sum(axis=-1, keepdims=True) / cfg.n_pursuers, cfg.n_pursuers, axis=-1)
+    return np.concatenate([r_p, r_e], axis=-1)

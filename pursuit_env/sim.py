@@ -77,33 +77,56 @@ class SimView:
 
 
 class PursuitSim:
-    """State and dynamics of one pursuit-evasion episode.
+    """State and dynamics of pursuit-evasion episodes: ``batch`` copies on one map.
+
+    Every state array has a leading env axis (``(B, N, 2)`` positions and so on) and one
+    :meth:`step_batch` moves all copies with the compiled kernel
+    :func:`~pursuit_env.kernels.move_and_capture`, each copy independently of the others.
+    The single env is the batch of one: :attr:`positions`, :meth:`step`, :meth:`view` and
+    the other single-episode names read and write copy 0, so a batch of ``B`` and ``B``
+    single sims compute the same numbers by construction.
 
     Parameters
     ----------
     config : EnvConfig
     workspace : Workspace
+    batch : int
+        Number of copies ``B`` (default 1).
     """
 
-    def __init__(self, config: EnvConfig, workspace: Workspace) -> None:
+    def __init__(self, config: EnvConfig, workspace: Workspace, batch: int = 1) -> None:
+        if not isinstance(batch, int | np.integer) or isinstance(batch, bool) or batch < 1:
+            raise ValueError(f"batch must be a positive integer, got {batch!r}")
         self.config = config
         self.workspace = workspace
+        self.batch = int(batch)
         self.agent_ids = config.agent_ids
         self.n_pursuers = config.n_pursuers
         self.n_evaders = config.n_evaders
         self.speeds = np.array(config.speeds, dtype=float)
         self.speeds.setflags(write=False)
-        n = len(self.agent_ids)
-        self.positions = np.zeros((n, 2))
-        self.velocities = np.zeros((n, 2))
-        self.active = np.zeros(n, dtype=bool)
-        self.captured = np.zeros(self.n_evaders, dtype=bool)
-        self.capture_times = np.full(self.n_evaders, np.nan)
-        self.step_count = 0
+        n, B = len(self.agent_ids), self.batch
+        self.batch_positions = np.zeros((B, n, 2))
+        self.batch_velocities = np.zeros((B, n, 2))
+        self.batch_active = np.zeros((B, n), dtype=bool)
+        self.batch_captured = np.zeros((B, self.n_evaders), dtype=bool)
+        self.batch_capture_times = np.full((B, self.n_evaders), np.nan)
+        self.batch_step_count = np.zeros(B, dtype=np.int64)
         # free component with the most cells: where random starts go
         counts = np.bincount(workspace.components.ravel())
         counts[0] = 0
         self.main_component = int(np.argmax(counts))
+
+    # The single episode: copy 0 of the batch (views, so writes go through).
+    positions = property(lambda self: self.batch_positions[0])
+    velocities = property(lambda self: self.batch_velocities[0])
+    active = property(lambda self: self.batch_active[0])
+    captured = property(lambda self: self.batch_captured[0])
+    capture_times = property(lambda self: self.batch_capture_times[0])
+
+    @property
+    def step_count(self) -> int:
+        return int(self.batch_step_count[0])
 
     # ---------------------------------------------------------------- reset
 
@@ -147,14 +170,16 @@ class PursuitSim:
                     break
         return pos
 
-    def reset(self, positions: np.ndarray) -> None:
-        """Start an episode at ``positions`` ``(N, 2)`` (free points), everyone at rest."""
-        self.positions = self.workspace.check_points("start", np.array(positions, dtype=float))
-        self.velocities = np.zeros_like(self.positions)
-        self.active[:] = True
-        self.captured[:] = False
-        self.capture_times[:] = np.nan
-        self.step_count = 0
+    def reset(self, positions: np.ndarray, env: int = 0) -> None:
+        """Start copy ``env``'s episode at ``positions`` ``(N, 2)`` (free points), at rest."""
+        self.batch_positions[env] = self.workspace.check_points(
+            "start", np.array(positions, dtype=float)
+        )
+        self.batch_velocities[env] = 0.0
+        self.batch_active[env] = True
+        self.batch_captured[env] = False
+        self.batch_capture_times[env] = np.nan
+        self.batch_step_count[env] = 0
 
     # ---------------------------------------------------------------- step
 
@@ -162,22 +187,30 @@ class PursuitSim:
         """Move every active agent by its action ``(N, 2)`` (norms <= 1); return new captures.
 
         Returns the ``(n_evaders,)`` bool array of evaders captured during this step (for the
-        first time). With ``terminate_on_capture`` they become inactive.
+        first time). With ``terminate_on_capture`` they become inactive. (Copy 0; see
+        :meth:`step_batch`.)
         """
+        if self.batch != 1:
+            raise RuntimeError(
+                f"step() moves a single sim; this one holds {self.batch}: step_batch()"
+            )
+        return self.step_batch(np.asarray(actions, dtype=float)[None])[0]
+
+    def step_batch(self, actions: np.ndarray) -> np.ndarray:
+        """Move every copy by its actions ``(B, N, 2)``; return the new captures ``(B, n_evaders)``."""
         cfg = self.config
-        self.step_count += 1
-        pos = self.positions.copy()[None]
-        vel = np.empty_like(pos)
-        newly = np.empty((1, self.n_evaders), dtype=bool)
+        self.batch_step_count += 1
+        vel = np.empty_like(self.batch_positions)
+        newly = np.empty((self.batch, self.n_evaders), dtype=bool)
         move_and_capture(
-            pos, np.ascontiguousarray(actions, dtype=float)[None], self.speeds,
-            self.active[None], self.captured[None], self.capture_times[None],
-            np.array([self.step_count]), self.n_pursuers, cfg.dt, cfg.capture_radius,
+            self.batch_positions, np.ascontiguousarray(actions, dtype=float), self.speeds,
+            self.batch_active, self.batch_captured, self.batch_capture_times,
+            self.batch_step_count, self.n_pursuers, cfg.dt, cfg.capture_radius,
             cfg.terminate_on_capture, self.workspace.occupancy, self.workspace.cell_size,
             WALL_MARGIN * self.workspace.cell_size, vel, newly,
         )  # fmt: skip
-        self.positions, self.velocities = pos[0], vel[0]
-        return newly[0]
+        self.batch_velocities = vel
+        return newly
 
     # ---------------------------------------------------------------- queries
 
@@ -186,30 +219,35 @@ class PursuitSim:
         return self.step_count * self.config.dt
 
     def distances(self) -> np.ndarray:
-        """Pursuer-evader distances ``(n_pursuers, n_evaders)`` in metres."""
-        p = self.positions[: self.n_pursuers]
-        e = self.positions[self.n_pursuers :]
-        return np.linalg.norm(e[None] - p[:, None], axis=-1)
+        """Pursuer-evader distances ``(n_pursuers, n_evaders)`` in metres (copy 0)."""
+        return self.batch_distances()[0]
 
-    def view(self) -> SimView:
-        """A read-only snapshot of the state."""
+    def batch_distances(self) -> np.ndarray:
+        """Pursuer-evader distances ``(B, n_pursuers, n_evaders)`` in metres."""
+        p = self.batch_positions[:, : self.n_pursuers]
+        e = self.batch_positions[:, self.n_pursuers :]
+        return np.linalg.norm(e[:, None] - p[:, :, None], axis=-1)
+
+    def view(self, env: int = 0) -> SimView:
+        """A read-only snapshot of copy ``env``'s state."""
 
         def ro(a: np.ndarray) -> np.ndarray:
             a = a.copy()
             a.setflags(write=False)
             return a
 
+        steps = int(self.batch_step_count[env])
         return SimView(
             agent_ids=self.agent_ids,
             n_pursuers=self.n_pursuers,
             workspace=self.workspace,
             dt=self.config.dt,
             capture_radius=self.config.capture_radius,
-            step_count=self.step_count,
-            time=self.time,
-            positions=ro(self.positions),
-            velocities=ro(self.velocities),
+            step_count=steps,
+            time=steps * self.config.dt,
+            positions=ro(self.batch_positions[env]),
+            velocities=ro(self.batch_velocities[env]),
             speeds=self.speeds,
-            active=ro(self.active),
-            captured=ro(self.captured),
+            active=ro(self.batch_active[env]),
+            captured=ro(self.batch_captured[env]),
         )
