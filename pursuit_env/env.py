@@ -38,6 +38,45 @@ def build_workspace(cfg: EnvConfig) -> Workspace:
     return make_map(cfg.map, seed=seed, **opts)
 
 
+def limit_actions(u: np.ndarray) -> np.ndarray:
+    """Finite actions ``(..., 2)`` scaled onto the unit disc where their norm exceeds 1.
+
+    Rows with a component beyond 1 are first divided by it (``hypot`` of huge finite
+    values would overflow to inf), then rows of norm above 1 by their norm. Shared by the
+    single and the batched env.
+    """
+    u = np.asarray(u, dtype=float)
+    big = np.abs(u).max(axis=-1, keepdims=True)
+    u = np.divide(u, big, out=u.copy(), where=big > 1.0)
+    norm = np.hypot(u[..., :1], u[..., 1:])
+    return np.divide(u, norm, out=u.copy(), where=norm > 1.0)
+
+
+def agent_info(sim: PursuitSim, env: int, i: int) -> dict[str, Any]:
+    """The info dict of agent row ``i`` in copy ``env`` of ``sim`` (see the env's Infos)."""
+    np_ = sim.n_pursuers
+    pos = sim.batch_positions[env]
+    active = sim.batch_active[env]
+    if i < np_:
+        opp = np.arange(np_, len(sim.agent_ids))
+        dist = np.linalg.norm(pos[opp] - pos[i], axis=-1)
+        captured = False
+    else:
+        opp = np.arange(np_)
+        dist = np.linalg.norm(pos[i] - pos[opp], axis=-1)
+        captured = bool(sim.batch_captured[env, i - np_])
+    on = active[opp]
+    nearest = float(dist[on].min()) if on.any() else math.inf
+    comp = sim.workspace.component_of(pos[np.append(opp, i)])
+    no_path = not bool(np.any(on & (comp[:-1] == comp[-1])))
+    return {
+        "position": pos[i].copy(),
+        "captured": captured,
+        "distance_to_nearest_opponent": nearest,
+        "no_path": no_path,
+    }
+
+
 class PursuitEvasionEnv(ParallelEnv):
     """Pursuit-evasion among static clutter in a continuous 2-D workspace.
 
@@ -187,12 +226,8 @@ class PursuitEvasionEnv(ParallelEnv):
                 u = u.astype(float)
             if not np.isfinite(u).all():
                 raise ValueError(f"action of {a} must be finite, got {u.tolist()}")
-            big = np.abs(u).max()
-            if big > 1.0:  # rescale first: hypot of huge finite values overflows to inf
-                u = u / big
-            norm = math.hypot(u[0], u[1])
-            out[i] = u / norm if norm > 1.0 else u
-        return out
+            out[i] = u
+        return limit_actions(out)
 
     def step(self, actions: Mapping[str, Any]):
         if not self.agents:
@@ -230,30 +265,7 @@ class PursuitEvasionEnv(ParallelEnv):
         return {a: o[i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        sim = self.sim
-        np_ = sim.n_pursuers
-        d = sim.distances()
-        comp = self.workspace.component_of(sim.positions)
-        out = {}
-        for i, a in enumerate(self.possible_agents):
-            if i < np_:
-                opp = np.arange(np_, len(self.possible_agents))
-                dist = d[i]
-                captured = False
-            else:
-                opp = np.arange(np_)
-                dist = d[:, i - np_]
-                captured = bool(sim.captured[i - np_])
-            on = sim.active[opp]
-            nearest = float(dist[on].min()) if on.any() else math.inf
-            no_path = not bool(np.any(on & (comp[opp] == comp[i])))
-            out[a] = {
-                "position": sim.positions[i].copy(),
-                "captured": captured,
-                "distance_to_nearest_opponent": nearest,
-                "no_path": no_path,
-            }
-        return out
+        return {a: agent_info(self.sim, 0, i) for i, a in enumerate(self.possible_agents)}
 
     # ---------------------------------------------------------------- views
 

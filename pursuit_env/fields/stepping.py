@@ -26,9 +26,9 @@ import numpy as np
 
 from .._validate import positive
 from ..workspace import Workspace
-from .base import PotentialField
+from .base import PotentialField, _combine, _stencil
 from .harmonic import KAPPA, HarmonicField
-from .operators import Boundary
+from .operators import Boundary, disc_weights
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -75,6 +75,38 @@ def explicit_substeps(U, U_old, mask, deg, nx, n, a, b, c, disc, w, C):
     return U, U_old
 
 
+@numba.njit(cache=True, nogil=True)
+def batch_substeps(S, cur, P, run, mask, deg, nx, n, a, b, c, ptr, disc, w, C):
+    """:func:`explicit_substeps` for every copy ``e`` of a batch with ``run[e]``, in
+    parallel over copies (each computed alone, so the result does not depend on ``B``).
+
+    ``S`` ``(B, 2, n_cells)`` holds the two time levels of each copy, the current one in
+    row ``cur[e]`` (flipped when ``n`` is odd); ``P`` ``(B, n_cells)`` receives the level
+    before the step. Copy ``e``'s disc cells are ``disc[ptr[e]:ptr[e + 1]]``.
+    """
+    for e in range(S.shape[0]):
+        if not run[e]:
+            continue
+        k = cur[e]
+        P[e, :] = S[e, k]
+        explicit_substeps(
+            S[e, k], S[e, 1 - k], mask, deg, nx, n, a, b, c,
+            disc[ptr[e] : ptr[e + 1]], w[ptr[e] : ptr[e + 1]], C,
+        )  # fmt: skip
+        if n % 2 == 1:
+            cur[e] = 1 - k
+
+
+@numba.njit(cache=True, nogil=True)
+def gather_levels(S, cur, P, flat, previous):
+    """``U`` of copy ``e`` at cells ``flat[e]`` (``(B, m)``), now or before the last step."""
+    out = np.empty(flat.shape)
+    for e in range(flat.shape[0]):
+        for t in range(flat.shape[1]):
+            out[e, t] = P[e, flat[e, t]] if previous else S[e, cur[e], flat[e, t]]
+    return out
+
+
 #: Most substeps one env step may take; beyond, the parameters are refused, not run.
 MAX_SUBSTEPS = 100_000
 
@@ -110,9 +142,7 @@ class TimeSteppedField(PotentialField):
         self._harmonic = HarmonicField(
             workspace, boundary=boundary, C=C, target_radius=target_radius
         )
-        self._U = np.zeros(workspace.shape)
-        self._U_old = np.zeros(workspace.shape)  # the previous substep (wave) or unused
-        self._U_prev_step = np.zeros(workspace.shape)
+        self._alloc(1)
 
     # ---------------------------------------------------------------- substeps
 
@@ -157,19 +187,81 @@ class TimeSteppedField(PotentialField):
 
     # ---------------------------------------------------------------- lifecycle
 
-    def _reset(self) -> None:
-        self._harmonic.reset(self.targets, start=self._start)
-        op = self._harmonic.operator
-        self._unknown = op.unknown
-        self._deg = op.deg
-        self._mask = op.unknown.astype(float).ravel()
-        self._U[...] = self._harmonic.u
-        self._U_prev_step[...] = self._U
-        self._reset_state()
+    # ---------------------------------------------------------------- copies
 
-    def _reset_state(self) -> None:
-        """After ``U`` is set: the field is at rest (``U- = U``)."""
-        self._U_old[...] = self._U
+    def make_copies(self, batch: int) -> None:
+        """Hold ``batch`` independent copies of the state, for the batched env
+        (:mod:`pursuit_env.vector`); the single-field methods act on copy 0."""
+        if not isinstance(batch, int | np.integer) or isinstance(batch, bool) or batch < 1:
+            raise ValueError(f"batch must be a positive integer, got {batch!r}")
+        self._alloc(int(batch))
+
+    def start_copy(self, e: int, targets: np.ndarray, start: np.ndarray | None = None) -> None:
+        """Start copy ``e`` at the harmonic solution of ``targets`` ``(k, 2)``, at rest."""
+        self._start_copy(e, self._check_targets(targets), self._check_start(start))
+
+    def step_copies(self, dt: float, targets: list[np.ndarray | None]) -> None:
+        """Advance copy ``e`` by ``dt`` with its targets ``targets[e]`` ``(k, 2)`` (free
+        points, not checked again), or leave it as it is where ``targets[e]`` is None."""
+        run = np.array([t is not None for t in targets], dtype=bool)
+        empty = (np.zeros(0, np.intp), np.zeros(0))
+        sinks = [
+            disc_weights(self.workspace, t, self.target_radius, self._unknown)
+            if t is not None
+            else empty
+            for t in targets
+        ]
+        self._step_copies(dt, sinks, run)
+
+    def sample_copies(
+        self, points: np.ndarray, previous: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``U`` ``(B, m)`` and ``grad U`` ``(B, m, 2)`` of copy ``e`` at ``points[e]``
+        ``(B, m, 2)``: the sampling of :meth:`value` / :meth:`gradient`, per copy."""
+        ws = self.workspace
+        B, m = points.shape[:2]
+        p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        flat, wgt = _stencil(p, ws.cell_size, *ws.shape)
+        vals = self._u_at_copies(flat.reshape(B, -1), previous).reshape(flat.shape)
+        u, g = _combine(
+            vals, flat, ws.occupancy.ravel(), wgt, ws.cell_size, self.boundary == "neumann"
+        )
+        return u.reshape(B, m), g.reshape(B, m, 2)
+
+    def _alloc(self, batch: int) -> None:
+        n = self.workspace.occupancy.size
+        self._S = np.zeros((batch, 2, n))  # two time levels per copy: U and U-
+        self._cur = np.zeros(batch, dtype=np.int64)  # which level is U
+        self._P = np.zeros((batch, n))  # U before the last env step
+        self._operator_arrays()
+
+    def _operator_arrays(self) -> None:
+        op = self._harmonic.operator if self._harmonic._op is not None else None
+        if op is not None:
+            self._unknown = op.unknown
+            self._deg = op.deg
+            self._mask = op.unknown.astype(float).ravel()
+
+    @property
+    def _U(self) -> np.ndarray:
+        return self._S[0, self._cur[0]].reshape(self.workspace.shape)
+
+    @property
+    def _U_old(self) -> np.ndarray:
+        return self._S[0, 1 - self._cur[0]].reshape(self.workspace.shape)
+
+    def _reset(self) -> None:
+        self._start_copy(0, self.targets, self._start)
+
+    def _start_copy(self, e: int, targets: np.ndarray, start: np.ndarray | None) -> None:
+        """Copy ``e`` at the harmonic solution of ``targets``, at rest."""
+        self._harmonic.reset(targets, start=start)
+        self._operator_arrays()
+        u = self._harmonic.u.ravel()
+        self._S[e, 0] = u
+        self._S[e, 1] = u
+        self._P[e] = u
+        self._cur[e] = 0
 
     def set_state(self, u: np.ndarray) -> None:
         """Replace ``U = C - V`` on the grid by ``u``, at rest (``dU/dt = 0``).
@@ -188,21 +280,28 @@ class TimeSteppedField(PotentialField):
             raise ValueError("u must be finite")
         if np.any(u[~self._unknown] != 0.0):
             raise ValueError("u must be 0 on blocked and pinned cells")
-        self._U[...] = u
-        self._U_prev_step[...] = u
+        self._S[0, :] = u.ravel()
+        self._P[0] = u.ravel()
         self._last_dt = 0.0
-        self._reset_state()
 
     def _step(self, dt: float) -> None:
+        self._step_copies(dt, [self._sink(self._unknown)], np.ones(1, dtype=bool))
+
+    def _step_copies(
+        self, dt: float, sinks: list[tuple[np.ndarray, np.ndarray]], run: np.ndarray
+    ) -> None:
+        """Advance the copies with ``run`` by ``dt``; ``sinks[e]`` = copy ``e``'s disc cells
+        and weights (:func:`~pursuit_env.fields.operators.disc_weights`)."""
         n = self.substeps_for(dt)
-        flat, w = self._sink(self._unknown)
         a, b, c = self._coefficients(dt / n)
-        self._U_prev_step[...] = self._U
-        U, U_old = explicit_substeps(
-            self._U.ravel(), self._U_old.ravel(), self._mask, self._deg.ravel(),
-            self.workspace.shape[1], n, a, b, c, flat, w, float(self.C),
+        ptr = np.zeros(len(sinks) + 1, dtype=np.int64)
+        ptr[1:] = np.cumsum([f.size for f, _ in sinks])
+        disc = np.concatenate([f for f, _ in sinks]) if sinks else np.zeros(0, np.intp)
+        w = np.concatenate([w for _, w in sinks]) if sinks else np.zeros(0)
+        batch_substeps(
+            self._S, self._cur, self._P, run, self._mask, self._deg.ravel(),
+            self.workspace.shape[1], n, a, b, c, ptr, disc, w, float(self.C),
         )  # fmt: skip
-        self._U, self._U_old = U.reshape(self.workspace.shape), U_old.reshape(self.workspace.shape)
 
     @abstractmethod
     def _coefficients(self, tau: float) -> tuple[float, float, float]:
@@ -211,8 +310,10 @@ class TimeSteppedField(PotentialField):
     # ---------------------------------------------------------------- queries
 
     def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
-        src = self._U_prev_step if previous else self._U
-        return src.ravel()[flat]
+        return self._u_at_copies(np.asarray(flat).reshape(1, -1), previous)[0]
+
+    def _u_at_copies(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
+        return gather_levels(self._S, self._cur, self._P, flat, previous)
 
     def _u_grid(self) -> np.ndarray:
         return self._U.copy()
