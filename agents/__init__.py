@@ -18,6 +18,7 @@ from .pursuers import (
     ShortestPathPursuer,
     WavePursuer,
 )
+from .rllib import RLlibPolicy
 from .targets import LinearTarget, SinusoidalTarget, StationaryTarget
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "LinearTarget",
     "Policy",
     "PurePursuit",
+    "RLlibPolicy",
     "RandomEvader",
     "ScriptedPolicy",
     "ShortestPathPursuer",
@@ -42,7 +44,7 @@ __all__ = [
     "parse_spec",
 ]
 
-#: Policies by class name (scripted ones and ``LearnedPolicy``).
+#: Policies by class name (scripted ones, ``LearnedPolicy`` and ``RLlibPolicy``).
 POLICIES: dict[str, type[Policy]] = {
     cls.__name__: cls
     for cls in (
@@ -59,6 +61,7 @@ POLICIES: dict[str, type[Policy]] = {
         LinearTarget,
         SinusoidalTarget,
         LearnedPolicy,
+        RLlibPolicy,
     )
 }
 

@@ -13,8 +13,16 @@ A policy is given as ``Name`` or ``Name:key=value,key=value`` (a class of
 Outputs in ``--out-dir``: ``episodes.csv`` (one row per episode), ``summary.csv``,
 ``summary.md`` and ``capture_rate.png`` (a heat map per map and speed ratio).
 
+``--backend ray`` runs every episode as a Ray task instead (the ``ray`` extra): on a new
+local Ray instance with ``--processes`` CPUs, or on the running cluster at ``--address``.
+The episodes, their seeds and the order of the rows are the same, so the outputs are
+identical to the process pool's. Relative ``path=`` values in policy specs are resolved
+against the directory the script runs in, so workers find the same files; on a cluster
+every node must see them at that path.
+
 Run:  python scripts/benchmark.py --pursuers WavePursuer HarmonicPursuer
           --evaders HarmonicEvader RandomEvader --maps cluttered --speed-ratios 1.0 --seeds 10
+      python scripts/benchmark.py --backend ray --address auto ...   # on a Ray cluster
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ import argparse
 import csv
 import itertools
 import math
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -65,7 +74,18 @@ class Result:
     min_distance: float
 
 
-def play(job: Job) -> Result:
+def build(spec: str, root: str | None = None):
+    """The policy of ``spec``; with ``root``, a relative ``path=`` is taken from ``root``."""
+    if root is None:
+        return make(spec)
+    name, kwargs = parse_spec(spec)
+    if "path" in kwargs:
+        kwargs["path"] = str(Path(root) / Path(kwargs["path"]).expanduser())
+    return agents.make_policy(name, **kwargs)
+
+
+def play(job: Job, root: str | None = None) -> Result:
+    """Play one episode of ``job`` (policy paths relative to ``root``, default the cwd)."""
     env = pursuit_evasion_v0.parallel_env(
         map=job.map,
         max_cycles=job.max_cycles,
@@ -74,7 +94,9 @@ def play(job: Job) -> Result:
         terminate_on_capture=job.terminate_on_capture,
     )
     ep = run_episode(
-        env, {"pursuer_0": make(job.pursuer), "evader_0": make(job.evader)}, seed=job.seed
+        env,
+        {"pursuer_0": build(job.pursuer, root), "evader_0": build(job.evader, root)},
+        seed=job.seed,
     )
     d = ep.min_distance
     cap = ep.capture_time
@@ -171,6 +193,48 @@ def heatmap(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def play_task(job: dict, root: str) -> dict:
+    """A Ray task's body: :func:`play` on plain data (dicts pickle the same everywhere)."""
+    return asdict(play(Job(**job), root))
+
+
+def run_ray(
+    jobs: list[Job], num_cpus: int, address: str | None = None, ship_code: bool = False
+) -> tuple[list[Result], int]:
+    """Play ``jobs`` as Ray tasks (one CPU each); results in job order, and the CPUs used.
+
+    Connects to ``address`` (a running cluster) or starts a local instance with
+    ``num_cpus`` CPUs, and shuts down what it started.
+    """
+    from agents.rllib import init_ray
+
+    ray, started = init_ray(address, num_cpus, ship_code=ship_code, rllib=False)
+    try:
+        module = sys.modules[__name__]
+        if __name__ != "__main__":  # e.g. loaded from a path by the tests: not importable
+            ray.cloudpickle.register_pickle_by_value(module)
+        task = ray.remote(num_cpus=1)(play_task)
+        root = os.getcwd()
+        refs = [task.remote(asdict(j), root) for j in jobs]
+        index = {ref: i for i, ref in enumerate(refs)}
+        results: list[Result | None] = [None] * len(refs)
+
+        def completed():  # in batches: one wait per result is quadratic in 10^4 tasks
+            pending = list(refs)
+            while pending:
+                n = min(len(pending), 64)
+                done, pending = ray.wait(pending, num_returns=n, timeout=0.5)
+                yield from done
+
+        for ref in progress(completed(), len(refs)):
+            results[index[ref]] = Result(**ray.get(ref))
+        cpus = int(ray.cluster_resources().get("CPU", 0))
+    finally:
+        if started:
+            ray.shutdown()
+    return results, cpus
+
+
 def progress(iterable, total: int):
     try:
         from tqdm import tqdm
@@ -200,10 +264,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--no-terminate", action="store_true", help="terminate_on_capture=False (lock experiments)"
     )
-    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument(
+        "--processes",
+        type=int,
+        default=2,
+        help="worker processes; with --backend ray, the CPUs of the local Ray instance",
+    )
+    ap.add_argument(
+        "--backend",
+        choices=["process", "ray"],
+        default="process",
+        help="a local process pool (default) or Ray tasks (the 'ray' extra); same tables",
+    )
+    ap.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: a running Ray cluster to join (e.g. auto, 10.0.0.5:6379); "
+        "default: a new local instance",
+    )
+    ap.add_argument(
+        "--ship-code",
+        action="store_true",
+        help="with --backend ray: upload pursuit_env and agents to the cluster's workers",
+    )
     ap.add_argument("--out-dir", default="results/benchmark")
     ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
+    if args.backend != "ray" and (args.address or args.ship_code):
+        ap.error("--address and --ship-code go with --backend ray")
     for spec in args.pursuers + args.evaders:
         make(spec)  # fail fast on a bad spec
     jobs = [
@@ -214,7 +302,13 @@ def main(argv: list[str] | None = None) -> int:
         for s in range(args.seeds)
     ]
     t0 = time.perf_counter()
-    if args.processes > 1:
+    if args.backend == "ray":
+        try:
+            results, ray_cpus = run_ray(jobs, args.processes, args.address, args.ship_code)
+        except ImportError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    elif args.processes > 1:
         with ProcessPoolExecutor(args.processes) as ex:
             results = list(progress(ex.map(play, jobs, chunksize=1), len(jobs)))
     else:
@@ -236,9 +330,16 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_plot:
         heatmap(rows, out / "capture_rate.png")
     print(table)
-    print(
-        f"\n{len(jobs)} episodes in {elapsed:.0f} s with {args.processes} process(es); files in {out}/"
-    )
+    if args.backend == "ray":
+        where = f"the cluster at {args.address}" if args.address else "a local instance"
+        print(
+            f"\n{len(jobs)} episodes in {elapsed:.0f} s as Ray tasks on {where} "
+            f"({ray_cpus} CPUs); files in {out}/"
+        )
+    else:
+        print(
+            f"\n{len(jobs)} episodes in {elapsed:.0f} s with {args.processes} process(es); files in {out}/"
+        )
     return 0
 
 
