@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -52,29 +52,33 @@ def limit_actions(u: np.ndarray) -> np.ndarray:
     return np.divide(u, norm, out=u.copy(), where=norm > 1.0)
 
 
-def agent_info(sim: PursuitSim, env: int, i: int) -> dict[str, Any]:
-    """The info dict of agent row ``i`` in copy ``env`` of ``sim`` (see the env's Infos)."""
+def agent_infos(sim: PursuitSim, i: int, envs: Sequence[int] | None = None) -> list[dict[str, Any]]:
+    """The info dicts of agent row ``i`` in copies ``envs`` of ``sim`` (default: all), see
+    the env's Infos; vectorised over copies, shared by the single and the batched env."""
+    envs = np.arange(sim.batch) if envs is None else np.asarray(envs, dtype=np.intp)
     np_ = sim.n_pursuers
-    pos = sim.batch_positions[env]
-    active = sim.batch_active[env]
+    pos = sim.batch_positions[envs]
     if i < np_:
         opp = np.arange(np_, len(sim.agent_ids))
-        dist = np.linalg.norm(pos[opp] - pos[i], axis=-1)
-        captured = False
+        dist = np.linalg.norm(pos[:, opp] - pos[:, i : i + 1], axis=-1)
+        captured = np.zeros(len(envs), dtype=bool)
     else:
         opp = np.arange(np_)
-        dist = np.linalg.norm(pos[i] - pos[opp], axis=-1)
-        captured = bool(sim.batch_captured[env, i - np_])
-    on = active[opp]
-    nearest = float(dist[on].min()) if on.any() else math.inf
-    comp = sim.workspace.component_of(pos[np.append(opp, i)])
-    no_path = not bool(np.any(on & (comp[:-1] == comp[-1])))
-    return {
-        "position": pos[i].copy(),
-        "captured": captured,
-        "distance_to_nearest_opponent": nearest,
-        "no_path": no_path,
-    }
+        dist = np.linalg.norm(pos[:, i : i + 1] - pos[:, opp], axis=-1)
+        captured = sim.batch_captured[envs, i - np_]
+    on = sim.batch_active[envs][:, opp]
+    nearest = np.where(on, dist, math.inf).min(axis=1)
+    comp = sim.workspace.component_of(pos[:, np.append(opp, i)])
+    no_path = ~(on & (comp[:, :-1] == comp[:, -1:])).any(axis=1)
+    return [
+        {
+            "position": pos[k, i].copy(),
+            "captured": bool(captured[k]),
+            "distance_to_nearest_opponent": float(nearest[k]),
+            "no_path": bool(no_path[k]),
+        }
+        for k in range(len(envs))
+    ]
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -265,7 +269,7 @@ class PursuitEvasionEnv(ParallelEnv):
         return {a: o[i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        return {a: agent_info(self.sim, 0, i) for i, a in enumerate(self.possible_agents)}
+        return {a: agent_infos(self.sim, i, [0])[0] for i, a in enumerate(self.possible_agents)}
 
     # ---------------------------------------------------------------- views
 

@@ -189,12 +189,19 @@ class TimeSteppedField(PotentialField):
 
     # ---------------------------------------------------------------- copies
 
-    def make_copies(self, batch: int) -> None:
+    def make_copies(self, batch: int, threads: int = 1) -> None:
         """Hold ``batch`` independent copies of the state, for the batched env
-        (:mod:`pursuit_env.vector`); the single-field methods act on copy 0."""
-        if not isinstance(batch, int | np.integer) or isinstance(batch, bool) or batch < 1:
-            raise ValueError(f"batch must be a positive integer, got {batch!r}")
+        (:mod:`pursuit_env.vector`); the single-field methods act on copy 0.
+
+        ``threads`` > 1 steps the copies in that many threads (the kernel releases the
+        GIL); each copy is computed alone, so the result does not depend on it.
+        """
+        for name, v in (("batch", batch), ("threads", threads)):
+            if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
         self._alloc(int(batch))
+        self._threads = min(int(threads), int(batch))
+        self._pool = None
 
     def start_copy(self, e: int, targets: np.ndarray, start: np.ndarray | None = None) -> None:
         """Start copy ``e`` at the harmonic solution of ``targets`` ``(k, 2)``, at rest."""
@@ -298,10 +305,39 @@ class TimeSteppedField(PotentialField):
         ptr[1:] = np.cumsum([f.size for f, _ in sinks])
         disc = np.concatenate([f for f, _ in sinks]) if sinks else np.zeros(0, np.intp)
         w = np.concatenate([w for _, w in sinks]) if sinks else np.zeros(0)
-        batch_substeps(
-            self._S, self._cur, self._P, run, self._mask, self._deg.ravel(),
-            self.workspace.shape[1], n, a, b, c, ptr, disc, w, float(self.C),
-        )  # fmt: skip
+        args = (self._mask, self._deg.ravel(), self.workspace.shape[1], n, a, b, c)
+        threads = getattr(self, "_threads", 1)
+        if threads == 1:
+            batch_substeps(self._S, self._cur, self._P, run, *args, ptr, disc, w, float(self.C))
+            return
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(threads, thread_name_prefix="pursuit-field")
+        edges = np.linspace(0, len(sinks), threads + 1).astype(int)
+        jobs = [
+            self._pool.submit(
+                batch_substeps,
+                self._S[lo:hi],
+                self._cur[lo:hi],
+                self._P[lo:hi],
+                run[lo:hi],
+                *args,
+                ptr[lo : hi + 1] - ptr[lo],
+                disc[ptr[lo] : ptr[hi]],
+                w[ptr[lo] : ptr[hi]],
+                float(self.C),
+            )  # fmt: skip
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True)
+            if hi > lo
+        ]
+        for j in jobs:
+            j.result()
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_pool"] = None  # threads do not pickle; a new pool starts on demand
+        return state
 
     @abstractmethod
     def _coefficients(self, tau: float) -> tuple[float, float, float]:

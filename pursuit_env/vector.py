@@ -1,0 +1,392 @@
+"""A batch of single-agent envs on one map, stepped together: a stable-baselines3 ``VecEnv``.
+
+:class:`BatchedPursuitEnv` holds ``num_envs`` copies of
+:class:`~pursuit_env.single_agent.SingleAgentEnv` (one learner, scripted opponents) in
+one :class:`~pursuit_env.sim.PursuitSim` of that many copies: one compiled call moves every
+agent of every copy, one builds every observation, and the wave and diffusion pursuers'
+fields of all copies advance in one call of the substep kernel. The single env is the
+same code with one copy, so copy ``i`` of a batch seeded ``s`` plays exactly the episodes
+of ``SingleAgentEnv`` seeded ``s + i`` in a ``DummyVecEnv`` (``tests/test_vector.py``
+checks observations, rewards, dones and infos for equality, not closeness).
+
+Opponents. :class:`agents.WavePursuer` and :class:`agents.DiffusionPursuer` (the fields the
+paper steps in time) run batched. Every other policy (harmonic fields, learned policies,
+...) runs as one policy object per copy, bound to that copy's state: the same results,
+without the batch speed-up for that policy.
+
+Not supported here (use ``SubprocVecEnv`` over ``SingleAgentEnv``): rendering and
+``observe_field=True``. Needs the ``train`` extra (stable-baselines3).
+
+Example
+-------
+>>> from pursuit_env.vector import BatchedPursuitEnv
+>>> venv = BatchedPursuitEnv(64, learner="evader_0", opponents="WavePursuer")  # doctest: +SKIP
+>>> from stable_baselines3 import PPO                                            # doctest: +SKIP
+>>> PPO("MlpPolicy", venv).learn(100_000)                                        # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+try:
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+except ImportError as exc:  # pragma: no cover - exercised only without the train extra
+    raise ImportError(
+        "pursuit_env.vector needs stable-baselines3: pip install -e '.[train]'"
+    ) from exc
+
+from .config import EnvConfig
+from .env import agent_infos, build_workspace, limit_actions
+from .fields.stepping import TimeSteppedField
+from .observations import RayCaster, batch_observations, box, observation_size
+from .rewards import nearest_pursuer_distance, step_rewards
+from .rollout import policy_rng
+from .sim import PursuitSim, SimView
+
+__all__ = ["BatchedPursuitEnv"]
+
+
+class _Copy:
+    """What a policy bound to copy ``e`` of a batch sees: that copy's ``view()``."""
+
+    def __init__(self, sim: PursuitSim, e: int) -> None:
+        self.sim, self.e = sim, e
+
+    def view(self) -> SimView:
+        return self.sim.view(self.e)
+
+
+class _PerCopy:
+    """Any policy: one instance per copy, each bound to its copy (no batch speed-up)."""
+
+    def __init__(self, make, sim: PursuitSim, agent_id: str) -> None:
+        self.sim, self.agent_id = sim, agent_id
+        self.policies = [make() for _ in range(sim.batch)]
+        self.copies = [_Copy(sim, e) for e in range(sim.batch)]
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
+        self.policies[e].reset(self.copies[e], self.agent_id, rng=rng)
+
+    def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        out = np.zeros((self.sim.batch, 2), dtype=np.float32)
+        for e in np.flatnonzero(live):
+            out[e] = self.policies[e].act(obs[e])
+        return out
+
+
+class _BatchedFieldPursuer:
+    """A :class:`agents.pursuers.FieldPursuer` with a time-stepped field, for all copies at
+    once: the steps of ``ScriptedPolicy.act`` (advance the field to the env's step, then
+    ``FieldPursuer._decide`` and ``Policy.act``'s output check), on arrays over copies."""
+
+    def __init__(self, template, sim: PursuitSim, agent_id: str, threads: int = 1) -> None:
+        from agents.pursuers import sink_radius
+
+        self.policy = template
+        self.sim, self.agent_id = sim, agent_id
+        self.index = sim.agent_ids.index(agent_id)
+        view = sim.view(0)
+        self.field: TimeSteppedField = template.make_field(
+            sim.workspace, sink_radius(view, template.target_radius)
+        )
+        self.field.make_copies(sim.batch, threads=threads)
+        B = sim.batch
+        self.started = np.zeros(B, dtype=bool)
+        self.last_step = np.zeros(B, dtype=np.int64)
+        self.last_dt = np.zeros(B)
+        self.start_comp = np.zeros(B, dtype=np.int64)
+        self._opp = slice(sim.n_pursuers, len(sim.agent_ids))
+
+    @staticmethod
+    def supports(policy) -> bool:
+        from agents.pursuers import DiffusionPursuer, WavePursuer
+
+        return type(policy) in (WavePursuer, DiffusionPursuer)
+
+    def _targets(self, e: int) -> np.ndarray:
+        pos, act = self.sim.batch_positions[e, self._opp], self.sim.batch_active[e, self._opp]
+        return pos[act]
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
+        targets = self._targets(e)
+        neumann = self.policy.boundary == "neumann"
+        start = self.sim.batch_positions[e, self.index].copy() if neumann else None
+        self.started[e] = len(targets) > 0
+        self.last_step[e] = self.sim.batch_step_count[e]
+        self.last_dt[e] = 0.0
+        if start is not None:
+            self.start_comp[e] = self.sim.workspace.component_of(start)
+        if self.started[e]:
+            self.field.start_copy(e, targets, start)
+
+    def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        sim = self.sim
+        B = sim.batch
+        targets = [self._targets(e) for e in range(B)]
+        steps = sim.batch_step_count - self.last_step
+        advance = live & (steps > 0)
+        has = np.array([len(t) > 0 for t in targets])
+        run = advance & has & self.started
+        for n in np.unique(steps[run]):  # in practice one group: every copy one step on
+            group = run & (steps == n)
+            self.field.step_copies(
+                n * sim.config.dt, [t if g else None for t, g in zip(targets, group, strict=True)]
+            )
+            self.last_dt[group] = n * sim.config.dt
+        self.last_step[advance] = sim.batch_step_count[advance]
+        # FieldPursuer._decide, per copy: nothing to chase -> stand still
+        pos = sim.batch_positions[:, self.index]
+        ok = live & self.started & has & self._reachable(pos, targets)
+        out = np.zeros((B, 2))
+        if ok.any():
+            g = self.policy.direction(self._probe(pos[:, None, :]))[:, 0]
+            from agents.controllers import normalise
+
+            out[ok] = normalise(g)[ok]
+        n = np.hypot(out[:, 0], out[:, 1])
+        if not np.isfinite(n).all():
+            raise FloatingPointError(f"{type(self.policy).__name__} produced a non-finite action")
+        out = np.divide(out, n[:, None], out=out.copy(), where=(n > 1.0)[:, None])
+        return out.astype(np.float32)
+
+    def _reachable(self, pos: np.ndarray, targets: list[np.ndarray]) -> np.ndarray:
+        """``PotentialField.reachable`` of each copy's pursuer, for all copies at once."""
+        ws = self.sim.workspace
+        comp = ws.component_of(pos)
+        counts = np.array([len(t) for t in targets])
+        owner = np.repeat(np.arange(len(targets)), counts)
+        ok = np.zeros(len(targets), dtype=bool)
+        if owner.size:
+            hit = ws.component_of(np.concatenate(targets)) == comp[owner]
+            ok = np.bincount(owner, weights=hit, minlength=len(targets)) > 0
+        ok &= comp > 0
+        if self.policy.boundary == "neumann":
+            ok &= comp == self.start_comp
+        return ok
+
+    def _probe(self, points: np.ndarray):
+        from .fields.base import FieldSample
+
+        f = self.field
+        u, gu = f.sample_copies(points)
+        u0, gu0 = f.sample_copies(points, previous=True)
+        dt = self.last_dt[:, None]
+        moving = dt > 0
+        safe = np.where(moving, dt, 1.0)
+        du = np.where(moving, (u - u0) / safe, 0.0)
+        dgu = np.where(moving[..., None], (gu - gu0) / safe[..., None], 0.0)
+        return FieldSample(f.C - u, -gu, -du, -dgu)
+
+
+class BatchedPursuitEnv(VecEnv):
+    """``num_envs`` copies of ``SingleAgentEnv`` on one map, as one SB3 ``VecEnv``.
+
+    Parameters
+    ----------
+    num_envs : int
+        Copies ``B``.
+    threads : int, optional
+        Threads for the batched fields' substeps (default: the CPUs this process may use);
+        results do not depend on it.
+    learner, opponents, opponent_kwargs, **cfg
+        As for :class:`~pursuit_env.single_agent.SingleAgentEnv`: the learning agent's id,
+        the policies of the others (a name, or a mapping agent id -> name), their
+        parameters, and the env's configuration keys.
+
+    Notes
+    -----
+    SB3 semantics: ``seed(s)`` seeds copy ``i`` with ``s + i`` at the next ``reset()``; a
+    copy whose episode ends is reset at once (its last observation in
+    ``infos[i]["terminal_observation"]``; ``infos[i]["TimeLimit.truncated"]`` is True on a
+    truncation), and later episodes draw their seeds from the copy's own generator, as
+    ``SingleAgentEnv`` does.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        learner: str = "evader_0",
+        opponents: str | Mapping[str, str] = "WavePursuer",
+        opponent_kwargs: Mapping[str, Any] | None = None,
+        threads: int | None = None,
+        **cfg: Any,
+    ) -> None:
+        import agents
+
+        if threads is None:
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
+            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+        self.threads = threads
+
+        if not isinstance(num_envs, int | np.integer) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if cfg.get("render_mode") is not None:
+            raise ValueError("BatchedPursuitEnv does not render; use SingleAgentEnv for pictures")
+        self.config = EnvConfig.from_kwargs(**cfg)
+        if self.config.observe_field:
+            raise ValueError(
+                "observe_field=True is not supported by BatchedPursuitEnv; use SubprocVecEnv "
+                "over SingleAgentEnv"
+            )
+        self.workspace = build_workspace(self.config)
+        self.sim = PursuitSim(self.config, self.workspace, batch=int(num_envs))
+        self.possible_agents = list(self.config.agent_ids)
+        if learner not in self.possible_agents:
+            raise ValueError(f"learner {learner!r} is not an agent; agents: {self.possible_agents}")
+        self.learner = learner
+        self._li = self.possible_agents.index(learner)
+        kwargs = dict(opponent_kwargs or {})
+        others = [a for a in self.possible_agents if a != learner]
+        if isinstance(opponents, Mapping):
+            missing = [a for a in others if a not in opponents]
+            if missing:
+                raise ValueError(f"opponents has no policy for {missing}")
+            names = {a: opponents[a] for a in others}
+        elif isinstance(opponents, str):
+            names = dict.fromkeys(others, opponents)
+        else:
+            raise TypeError("opponents must be a policy name or a mapping agent id -> name")
+        self.opponents: dict[str, _PerCopy | _BatchedFieldPursuer] = {}
+        for a, name in names.items():
+            template = agents.make_policy(name, **kwargs)
+            if _BatchedFieldPursuer.supports(template):
+                self.opponents[a] = _BatchedFieldPursuer(template, self.sim, a, self.threads)
+            else:
+                self.opponents[a] = _PerCopy(
+                    lambda name=name: agents.make_policy(name, **kwargs), self.sim, a
+                )
+        n = len(self.possible_agents)
+        self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)
+        self._v_ref = float(max(self.config.speeds))
+        self._horizon = self.config.max_cycles * self.config.dt
+        self._rngs: list[np.random.Generator | None] = [None] * int(num_envs)
+        self._gone = np.zeros((int(num_envs), n), dtype=bool)  # left env.agents this episode
+        self._d_nearest = np.zeros((int(num_envs), self.config.n_evaders))
+        self._obs = np.zeros(
+            (int(num_envs), n, observation_size(n, self.config.n_rays)), np.float32
+        )
+        self._actions: np.ndarray | None = None
+        self.render_mode = None
+        action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        super().__init__(int(num_envs), box(self._obs.shape[-1]), action_space)
+
+    # ---------------------------------------------------------------- episodes
+
+    def _reset_copy(self, e: int, seed: int | None) -> None:
+        # SingleAgentEnv.reset: gymnasium seeds its generator with `seed`; the episode's env
+        # seed is `seed`, or the generator's next draw.
+        if seed is not None:
+            self._rngs[e], _ = gymnasium.utils.seeding.np_random(seed)
+        elif self._rngs[e] is None:
+            self._rngs[e], _ = gymnasium.utils.seeding.np_random()
+        env_seed = seed if seed is not None else int(self._rngs[e].integers(2**31 - 1))
+        rng = np.random.default_rng(env_seed)
+        starts = dict(self.config.starts or {})
+        self.sim.reset(self.sim.sample_starts(rng, starts), env=e)
+        self._gone[e] = False
+        np_ = self.sim.n_pursuers
+        self._d_nearest[e] = nearest_pursuer_distance(
+            self.sim.batch_distances()[e], self.sim.batch_active[e, :np_]
+        )
+        for k, aid in enumerate(self.possible_agents):
+            if aid in self.opponents:
+                self.opponents[aid].reset_copy(e, policy_rng(env_seed, k))
+
+    def _observe(self) -> None:
+        self._obs = batch_observations(self.sim, self._rays, self._v_ref, self._horizon).astype(
+            np.float32
+        )
+
+    def reset(self) -> np.ndarray:
+        for e in range(self.num_envs):
+            self._reset_copy(e, self._seeds[e])
+            self.reset_infos[e] = agent_infos(self.sim, self._li, [e])[0]
+        self._reset_seeds()
+        self._reset_options()
+        self._observe()
+        return self._obs[:, self._li].copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        a = self._actions
+        self._actions = None
+        B, n = self.num_envs, len(self.possible_agents)
+        if a.dtype.kind not in "iuf" or a.shape != (B, 2):
+            raise ValueError(f"actions must be a real ({B}, 2) array, got {a.dtype} {a.shape}")
+        with np.errstate(over="ignore"):
+            a = a.astype(float)
+        if not np.isfinite(a).all():
+            raise ValueError("actions must be finite")
+        sim = self.sim
+        live = ~self._gone
+        u = np.zeros((B, n, 2))
+        for aid, pol in self.opponents.items():
+            i = self.possible_agents.index(aid)
+            u[:, i] = pol.act(self._obs[:, i], live[:, i])
+        u[:, self._li] = a
+        u = np.where(live[..., None], limit_actions(u), 0.0)
+        np_ = sim.n_pursuers
+        uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
+        newly = sim.step_batch(u)
+        d_after = nearest_pursuer_distance(sim.batch_distances(), sim.batch_active[:, :np_])
+        rew = step_rewards(self.config, uncaptured_before, newly, self._d_nearest, d_after)
+        self._d_nearest = d_after
+        truncated = sim.batch_step_count >= self.config.max_cycles
+        terminated = ~sim.batch_active[:, self._li]
+        self._gone |= ~sim.batch_active | truncated[:, None]
+        self._observe()
+        obs = self._obs[:, self._li].copy()
+        rewards = rew[:, self._li].astype(np.float32)
+        dones = terminated | truncated
+        infos = agent_infos(sim, self._li)
+        for e, info in enumerate(infos):
+            info["TimeLimit.truncated"] = bool(truncated[e] and not terminated[e])
+        if dones.any():
+            for e in np.flatnonzero(dones):
+                infos[e]["terminal_observation"] = obs[e]
+                self._reset_copy(e, None)
+                self.reset_infos[e] = agent_infos(sim, self._li, [e])[0]
+            self._observe()
+            obs = self._obs[:, self._li].copy()
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        pass
+
+    # ---------------------------------------------------------------- VecEnv plumbing
+
+    def _indices(self, indices) -> Sequence[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int | np.integer):
+            return [int(indices)]
+        return list(indices)
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [None for _ in self._indices(indices)]
+        value = getattr(self, attr_name)
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        raise AttributeError(
+            f"BatchedPursuitEnv shares one configuration across copies; cannot set {attr_name!r}"
+        )
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        raise AttributeError(f"BatchedPursuitEnv copies have no separate method {method_name!r}")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
