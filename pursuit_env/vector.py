@@ -10,7 +10,8 @@ of ``SingleAgentEnv`` seeded ``s + i`` in a ``DummyVecEnv`` (``tests/test_vector
 checks observations, rewards, dones and infos for equality, not closeness).
 
 Opponents. :class:`agents.WavePursuer` and :class:`agents.DiffusionPursuer` (the fields the
-paper steps in time) run batched. Every other policy (harmonic fields, learned policies,
+paper steps in time) run batched, with Dirichlet walls (BVP-1; BVP-2 pins each copy's own
+start, a different stencil per copy). Every other policy (harmonic fields, learned policies,
 ...) runs as one policy object per copy, bound to that copy's state: the same results,
 without the batch speed-up for that policy.
 
@@ -101,14 +102,14 @@ class _BatchedFieldPursuer:
         self.started = np.zeros(B, dtype=bool)
         self.last_step = np.zeros(B, dtype=np.int64)
         self.last_dt = np.zeros(B)
-        self.start_comp = np.zeros(B, dtype=np.int64)
         self._opp = slice(sim.n_pursuers, len(sim.agent_ids))
 
     @staticmethod
     def supports(policy) -> bool:
         from agents.pursuers import DiffusionPursuer, WavePursuer
 
-        return type(policy) in (WavePursuer, DiffusionPursuer)
+        # BVP-2 pins each copy's own start, so its stencil differs per copy: not batched
+        return type(policy) in (WavePursuer, DiffusionPursuer) and policy.boundary == "dirichlet"
 
     def _targets(self, e: int) -> np.ndarray:
         pos, act = self.sim.batch_positions[e, self._opp], self.sim.batch_active[e, self._opp]
@@ -116,15 +117,11 @@ class _BatchedFieldPursuer:
 
     def reset_copy(self, e: int, rng: np.random.Generator) -> None:
         targets = self._targets(e)
-        neumann = self.policy.boundary == "neumann"
-        start = self.sim.batch_positions[e, self.index].copy() if neumann else None
         self.started[e] = len(targets) > 0
         self.last_step[e] = self.sim.batch_step_count[e]
         self.last_dt[e] = 0.0
-        if start is not None:
-            self.start_comp[e] = self.sim.workspace.component_of(start)
         if self.started[e]:
-            self.field.start_copy(e, targets, start)
+            self.field.start_copy(e, targets)
 
     def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
         sim = self.sim
@@ -166,10 +163,7 @@ class _BatchedFieldPursuer:
         if owner.size:
             hit = ws.component_of(np.concatenate(targets)) == comp[owner]
             ok = np.bincount(owner, weights=hit, minlength=len(targets)) > 0
-        ok &= comp > 0
-        if self.policy.boundary == "neumann":
-            ok &= comp == self.start_comp
-        return ok
+        return ok & (comp > 0)
 
     def _probe(self, points: np.ndarray):
         from .fields.base import FieldSample

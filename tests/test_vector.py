@@ -1,0 +1,130 @@
+"""BatchedPursuitEnv: identical to B separate SingleAgentEnvs in a DummyVecEnv, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
+
+from pursuit_env.single_agent import SingleAgentEnv  # noqa: E402
+from pursuit_env.vector import BatchedPursuitEnv  # noqa: E402
+
+
+def assert_same_run(B: int, steps: int, seed: int = 7, threads: int = 1, **kw) -> int:
+    """Step a DummyVecEnv of SingleAgentEnvs and a batch with the same random actions;
+    every output must be equal. Returns the number of episodes that ended."""
+    ref = DummyVecEnv([lambda: SingleAgentEnv(**kw) for _ in range(B)])
+    bat = BatchedPursuitEnv(B, threads=threads, **kw)
+    ref.seed(seed)
+    bat.seed(seed)
+    np.testing.assert_array_equal(ref.reset(), bat.reset())
+    for a, b in zip(ref.reset_infos, bat.reset_infos, strict=True):
+        assert a.keys() == b.keys()
+    rng = np.random.default_rng(seed)
+    ended = 0
+    for t in range(steps):
+        act = rng.uniform(-1.3, 1.3, size=(B, 2)).astype(np.float32)
+        o1, r1, d1, i1 = ref.step(act)
+        o2, r2, d2, i2 = bat.step(act)
+        np.testing.assert_array_equal(o1, o2, err_msg=f"observations differ at step {t}")
+        np.testing.assert_array_equal(r1, r2, err_msg=f"rewards differ at step {t}")
+        np.testing.assert_array_equal(d1, d2, err_msg=f"dones differ at step {t}")
+        assert r1.dtype == r2.dtype and o1.dtype == o2.dtype
+        for x, y in zip(i1, i2, strict=True):
+            assert x.keys() == y.keys()
+            for key in x:
+                np.testing.assert_array_equal(x[key], y[key], err_msg=f"{key} at step {t}")
+        ended += int(d1.sum())
+    return ended
+
+
+def test_wave_pursuer_batch_equals_separate_envs_across_resets():
+    ended = assert_same_run(4, 150, learner="evader_0", opponents="WavePursuer", max_cycles=40)
+    assert ended >= 8  # several auto-resets (truncations every 40 steps) were compared
+
+
+def test_threads_change_nothing():
+    kw = dict(learner="evader_0", opponents="WavePursuer", max_cycles=30, map="open")
+    a = BatchedPursuitEnv(5, threads=1, **kw)
+    b = BatchedPursuitEnv(5, threads=2, **kw)
+    a.seed(3)
+    b.seed(3)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    rng = np.random.default_rng(0)
+    for _ in range(70):
+        act = rng.uniform(-1, 1, size=(5, 2)).astype(np.float32)
+        for x, y in zip(a.step(act)[:3], b.step(act)[:3], strict=True):
+            np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(
+        a.opponents["pursuer_0"].field._S, b.opponents["pursuer_0"].field._S
+    )
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(opponents="DiffusionPursuer", map="corridor"),
+        dict(opponents="WavePursuer", opponent_kwargs={"ode": "paper"}, map="open"),
+        dict(opponents="WavePursuer", opponent_kwargs={"ode": "lead"}),
+        dict(opponents="WavePursuer", opponent_kwargs={"boundary": "neumann"}, map="rooms"),
+        dict(opponents="WavePursuer", pursuer_speed=1.3, capture_radius=1.0),  # captures
+    ],
+    ids=["diffusion", "paper-ode", "lead-ode", "neumann", "fast-pursuer"],
+)
+def test_batched_field_pursuers_equal_separate_envs(kw):
+    assert_same_run(3, 60, learner="evader_0", max_cycles=45, **kw)
+
+
+def test_captures_terminate_and_reset_copies_identically():
+    kw = dict(learner="evader_0", opponents="WavePursuer", pursuer_speed=2.0, evader_speed=0.3, map="open")
+    ended = assert_same_run(3, 120, max_cycles=200, **kw)
+    assert ended >= 3  # a fast pursuer catches a slow evader: terminations, not truncations
+
+
+def test_per_copy_opponents_equal_separate_envs():
+    # harmonic evader: not batched, one policy object per copy; learner is the pursuer
+    assert_same_run(3, 60, learner="pursuer_0", opponents="HarmonicEvader", max_cycles=50)
+
+
+def test_two_pursuers_one_learner():
+    kw = dict(n_pursuers=2, learner="evader_0", opponents="WavePursuer", map="open")
+    assert_same_run(2, 50, max_cycles=30, **kw)
+
+
+def test_unseeded_batches_differ_between_copies():
+    v = BatchedPursuitEnv(3, map="open")
+    obs = v.reset()
+    assert not np.array_equal(obs[0], obs[1])
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="num_envs"):
+        BatchedPursuitEnv(0)
+    with pytest.raises(ValueError, match="threads"):
+        BatchedPursuitEnv(2, threads=0)
+    with pytest.raises(ValueError, match="observe_field"):
+        BatchedPursuitEnv(2, observe_field=True)
+    with pytest.raises(ValueError, match="render"):
+        BatchedPursuitEnv(2, render_mode="rgb_array")
+    with pytest.raises(ValueError, match="learner"):
+        BatchedPursuitEnv(2, learner="evader_7")
+    v = BatchedPursuitEnv(2, map="open")
+    v.reset()
+    with pytest.raises(ValueError, match=r"\(2, 2\)"):
+        v.step(np.zeros((3, 2), np.float32))
+    with pytest.raises(ValueError, match="finite"):
+        v.step(np.array([[np.nan, 0.0], [0.0, 0.0]], np.float32))
+
+
+def test_sb3_ppo_trains_on_the_batch():
+    from stable_baselines3 import PPO
+
+    v = BatchedPursuitEnv(4, map="open", max_cycles=20)
+    model = PPO("MlpPolicy", v, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    assert model.num_timesteps >= 64
+    action, _ = model.predict(v.reset(), deterministic=True)
+    assert action.shape == (4, 2)
