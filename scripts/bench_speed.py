@@ -1,32 +1,45 @@
-"""Speed of the field solvers, side by side with the naive way, as ratios.
+"""Speed and memory, side by side with the naive way and with peer envs, as ratios.
 
-Harmonic per-step update (a target moving at 1 m/s, dt = 0.05 s, on the cluttered map at
-64^2, 128^2 and 256^2 cells): ours (factor once, cached Green's-function columns,
-capacitance solve) against the naive way (assemble the matrix with the target rows and
-call ``scipy.sparse.linalg.spsolve`` every step), with the largest difference between
-the two. Then the column solve of the factorisation (cholespy against SciPy's SuperLU),
-and one substep of the wave and diffusion fields.
+Sections (each measured in this one run, so load on the machine hits both sides):
 
-Run:  python scripts/bench_speed.py [--quick] [--sizes 64 128 256]
+1. The env: ``pursuit_evasion_v0`` on the cluttered 128 x 128 map at the defaults
+   (dt 0.1 s, wave speed 10 m/s, damping 12/s), WavePursuer against HarmonicEvader, both
+   scripted, every field they read updated every step and observations built; against
+   PettingZoo peers with no PDE under random actions: mpe2 ``simple_tag_v3`` (1 adversary,
+   1 good agent) and SISL ``pursuit_v5`` (defaults). Peers need ``pip install -e '.[bench]'``.
+2. The batched env: ``BatchedPursuitEnv`` (learner evader_0 against WavePursuer) at
+   B = 1, 8, 64 against one ``SingleAgentEnv``, in env steps per second.
+3. Training: stable-baselines3 PPO frames per second on the batched env against
+   ``SubprocVecEnv`` over the same number of ``SingleAgentEnv`` processes.
+4. Fields: the harmonic step (cached sparse Green's paths) against the naive way
+   (assemble the matrix with the target rows, ``spsolve``), one Green's entry by sparse
+   path against a dense column solve, and the substep kernel.
+5. Memory (peak resident set, the Green's caches) and numba's cost at import and first
+   call (cold: compiled into an empty cache; warm: loaded from the on-disk cache).
+
+Run:  python scripts/bench_speed.py [--quick] [--no-train]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from pursuit_env.fields import DiffusionField, HarmonicField, WaveField, harmonic_direct
+from pursuit_env.fields import HarmonicField, WaveField, harmonic_direct, operator_cache_info
 from pursuit_env.fields.harmonic import build_operator
-from pursuit_env.fields.operators import factorize
 from pursuit_env.maps import make_map
 
-CELL = 0.25
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def median_time(fn: Callable[[], object], repeat: int) -> float:
@@ -40,22 +53,139 @@ def median_time(fn: Callable[[], object], repeat: int) -> float:
     return statistics.median(times)
 
 
-def target_path(ws, n: int, seed: int = 0) -> np.ndarray:
-    """A target wandering at 1 m/s for ``n`` steps of 0.05 s (clipped to free space)."""
+# ------------------------------------------------------------------ 1. the env
+
+
+def ours_steps_per_second(steps: int, warmup: int = 200) -> tuple[float, dict[str, int]]:
+    """WavePursuer vs HarmonicEvader on the default env, policies and env step timed
+    (after ``warmup`` untimed steps: factorisations and the first Green's paths)."""
+    from agents import HarmonicEvader, WavePursuer
+    from pursuit_env import pursuit_evasion_v0
+
+    env = pursuit_evasion_v0.parallel_env()
+    steps += warmup
+    done, seed, elapsed = 0, 0, 0.0
+    while done < steps:
+        obs, _ = env.reset(seed=seed)
+        pol = {"pursuer_0": WavePursuer(), "evader_0": HarmonicEvader()}
+        for k, (aid, p) in enumerate(pol.items()):
+            p.reset(env, aid, rng=np.random.default_rng(k))
+        t0 = time.perf_counter()
+        while env.agents and done < steps:
+            obs, *_ = env.step({a: pol[a].act(obs[a]) for a in env.agents})
+            done += 1
+            if done == warmup:
+                t0 = time.perf_counter()
+        if done > warmup:
+            elapsed += time.perf_counter() - t0
+        seed += 1
+    return (done - warmup) / elapsed, operator_cache_info()
+
+
+def peer_steps_per_second(make: Callable[[], object], steps: int) -> float:
+    env = make()
+    env.reset(seed=0)
+    rng_seed = 0
+    for a in env.possible_agents:
+        env.action_space(a).seed(rng_seed)
+    done = 0
+    t0 = time.perf_counter()
+    while done < steps:
+        if not env.agents:
+            env.reset()
+        env.step({a: env.action_space(a).sample() for a in env.agents})
+        done += 1
+    return done / (time.perf_counter() - t0)
+
+
+def peers() -> dict[str, Callable[[], object]]:
+    out = {}
+    try:
+        from mpe2 import simple_tag_v3
+
+        out["mpe2 simple_tag_v3 (1 adversary, 1 good)"] = lambda: simple_tag_v3.parallel_env(
+            num_good=1, num_adversaries=1, continuous_actions=True
+        )
+    except ImportError:
+        pass
+    try:
+        from pettingzoo.sisl import pursuit_v5
+
+        out["SISL pursuit_v5 (defaults)"] = pursuit_v5.parallel_env
+    except ImportError:
+        pass
+    return out
+
+
+# ------------------------------------------------------------------ 2-3. batching, training
+
+
+def single_agent_steps_per_second(steps: int) -> float:
+    from pursuit_env.single_agent import SingleAgentEnv
+
+    env = SingleAgentEnv(learner="evader_0", opponents="WavePursuer")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def batched_steps_per_second(B: int, steps: int, threads: int | None) -> float:
+    from pursuit_env.vector import BatchedPursuitEnv
+
+    venv = BatchedPursuitEnv(B, learner="evader_0", opponents="WavePursuer", threads=threads)
+    venv.seed(0)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    n = max(5, steps // B)
+    venv.step(rng.uniform(-1, 1, (B, 2)).astype(np.float32))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        venv.step(rng.uniform(-1, 1, (B, 2)).astype(np.float32))
+    return n * B / (time.perf_counter() - t0)
+
+
+def _single_env():
+    from pursuit_env.single_agent import SingleAgentEnv
+
+    return SingleAgentEnv(learner="evader_0", opponents="WavePursuer")
+
+
+def ppo_fps(venv, timesteps: int, n_steps: int) -> float:
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=256, n_epochs=2, seed=0,
+                device="cpu", verbose=0)  # fmt: skip
+    t0 = time.perf_counter()
+    model.learn(timesteps)
+    return model.num_timesteps / (time.perf_counter() - t0)
+
+
+# ------------------------------------------------------------------ 4. fields
+
+
+def target_path(ws, n: int, dt: float, seed: int = 0) -> np.ndarray:
+    """A target wandering at 1 m/s for ``n`` steps of ``dt`` (clipped to free space)."""
     rng = np.random.default_rng(seed)
     p = ws.random_free_points(rng, 1)
     heading = rng.uniform(0, 2 * np.pi)
     out = []
     for _ in range(n):
         heading += rng.normal(0, 0.2)
-        p = ws.clip_motion(p, 0.05 * np.array([[np.cos(heading), np.sin(heading)]]))
+        p = ws.clip_motion(p, dt * np.array([[np.cos(heading), np.sin(heading)]]))
         out.append(p[0].copy())
     return np.array(out)
 
 
 def bench_harmonic(size: int, steps: int) -> dict[str, float]:
-    ws = make_map("cluttered", size=size * CELL, n_obstacles=max(4, int(18 * (size / 128) ** 2)))
-    path = target_path(ws, steps)
+    cell = 0.25
+    ws = make_map("cluttered", size=size * cell, n_obstacles=max(4, int(18 * (size / 128) ** 2)))
+    path = target_path(ws, steps, 0.1)
+    probe = ws.random_free_points(np.random.default_rng(1), 1)
     t0 = time.perf_counter()
     field = HarmonicField(ws)  # factorises A for this map
     field.reset(path[0])
@@ -63,10 +193,10 @@ def bench_harmonic(size: int, steps: int) -> dict[str, float]:
     ours = []
     for p in path[1:]:
         t0 = time.perf_counter()
-        field.step(0.05, p)
-        field.u  # noqa: B018 - the full grid, as a renderer or an observation would read it
+        field.step(0.1, p)
+        field.gradient(probe)  # what a policy reads
         ours.append(time.perf_counter() - t0)
-    n_naive = min(steps, 15 if size >= 256 else 40)
+    n_naive = min(steps - 1, 15 if size >= 256 else 40)
     naive = []
     for p in path[1 : n_naive + 1]:
         t0 = time.perf_counter()
@@ -75,96 +205,163 @@ def bench_harmonic(size: int, steps: int) -> dict[str, float]:
     err = float(np.abs(HarmonicField(ws).reset(path[n_naive]).u - ref).max())
     cache = field.operator.cache
     return {
-        "size": size,
         "ours_ms": 1e3 * statistics.median(ours),
         "ours_mean_ms": 1e3 * statistics.fmean(ours),
         "naive_ms": 1e3 * statistics.median(naive),
         "max_abs_diff": err,
         "reset_ms": 1e3 * reset_s,
+        "new_per_step": cache.misses / max(len(path), 1),
         "cache_mb": cache.nbytes / 2**20,
-        "new_columns_per_step": cache.misses / max(len(path), 1),
     }
 
 
-def bench_column_solve(size: int, repeat: int) -> dict[str, float]:
-    ws = make_map("cluttered", size=size * CELL, n_obstacles=max(4, int(18 * (size / 128) ** 2)))
+def bench_green_entry(repeat: int) -> dict[str, float]:
+    ws = make_map("cluttered")
     A, cells, _, _ = build_operator(ws, "dirichlet", None, 0.0)
+    field = HarmonicField(ws).reset(ws.random_free_points(np.random.default_rng(0), 1))
+    cache = field.operator.cache
+    rng = np.random.default_rng(2)
+    js = iter(rng.choice(cells.n, size=10 * repeat + 10, replace=False))
+    lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A")
     b = np.zeros(cells.n)
     b[cells.n // 2] = 1.0
-    chol = factorize(A)
-    lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A")
     return {
-        "size": size,
-        "cholespy_ms": 1e3 * median_time(lambda: chol.solve(b), repeat),
-        "superlu_ms": 1e3 * median_time(lambda: lu.solve(b), repeat),
+        "sparse_path_us": 1e6 * median_time(lambda: cache.slots(np.array([next(js)])), repeat),
+        "dense_column_us": 1e6 * median_time(lambda: lu.solve(b), repeat),
+        "height": cache.factor.height,
+        "n": cells.n,
     }
 
 
-def bench_substeps(size: int, repeat: int) -> dict[str, float]:
-    ws = make_map("cluttered", size=size * CELL, n_obstacles=max(4, int(18 * (size / 128) ** 2)))
+def bench_wave_step(repeat: int) -> float:
+    ws = make_map("cluttered")
     p = ws.random_free_points(np.random.default_rng(0), 1)[0]
     wave = WaveField(ws).reset(p)
-    diff = DiffusionField(ws).reset(p)
-    return {
-        "size": size,
-        "wave_substep_us": 1e6 * median_time(lambda: wave._substep(wave.max_substep), repeat),
-        "diffusion_substep_us": 1e6 * median_time(lambda: diff._substep(diff.max_substep), repeat),
-        "wave_env_step_ms": 1e3 * median_time(lambda: wave.step(0.05, p), max(repeat // 10, 5)),
-        "wave_substeps_per_step": wave.substeps_for(0.05),
-        "diffusion_env_step_ms": 1e3
-        * median_time(lambda: diff.step(0.05, p), max(repeat // 10, 5)),
-        "diffusion_substeps_per_step": diff.substeps_for(0.05),
-    }
+    return 1e6 * median_time(lambda: wave.step(0.1, p), repeat), wave.substeps_for(0.1)
+
+
+# ------------------------------------------------------------------ 5. numba cost
+
+
+def numba_cost() -> dict[str, float]:
+    """Seconds to import the package and play the first env step, in fresh interpreters:
+    cold (an empty numba cache: everything compiles) and warm (the on-disk cache)."""
+    code = (
+        "import time; t0 = time.perf_counter(); import pursuit_env, agents; "
+        "t1 = time.perf_counter(); from pursuit_env import pursuit_evasion_v0; "
+        "env = pursuit_evasion_v0.parallel_env(); obs, _ = env.reset(seed=0); "
+        "pol = {'pursuer_0': agents.WavePursuer(), 'evader_0': agents.HarmonicEvader()}; "
+        "[p.reset(env, a) for a, p in pol.items()]; "
+        "env.step({a: pol[a].act(obs[a]) for a in env.agents}); t2 = time.perf_counter(); "
+        "print(t1 - t0, t2 - t1)"
+    )
+    out = {}
+    with tempfile.TemporaryDirectory() as cold:
+        for name, env in (("cold", {"NUMBA_CACHE_DIR": cold}), ("warm", {})):
+            res = subprocess.run(
+                [sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                env={**os.environ, **env}, cwd=ROOT,
+            )  # fmt: skip
+            imp, first = map(float, res.stdout.split())
+            out[f"{name}_import_s"], out[f"{name}_first_step_s"] = imp, first
+    return out
+
+
+# ------------------------------------------------------------------ report
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument(
-        "--sizes", type=int, nargs="+", default=[64, 128, 256], help="grid sizes (cells per side)"
-    )
-    ap.add_argument("--steps", type=int, default=400, help="moving-target steps per size")
-    ap.add_argument(
-        "--quick", action="store_true", help="a short run (sizes 64 and 128, fewer steps)"
-    )
+    ap.add_argument("--quick", action="store_true", help="a short run (for the tests)")
+    ap.add_argument("--no-train", action="store_true", help="skip the PPO section")
     args = ap.parse_args(argv)
-    sizes, steps, repeat = args.sizes, args.steps, 200
-    if args.quick:
-        sizes, steps, repeat = [s for s in sizes if s <= 128] or [64], 60, 30
+    q = args.quick
+    steps = 300 if q else 3000
+    rows: list[str] = []
 
-    print(f"# Field solver speed (cell {CELL} m, target at 1 m/s, dt 0.05 s; medians)\n")
-    print("## Harmonic potential, per step with a moving target\n")
-    print(
-        "| grid | naive: assemble + spsolve | ours: cached Green's columns | speed-up | max abs diff | factor + first solve | new columns / step | column cache |"
+    def emit(line: str = "") -> None:
+        print(line, flush=True)
+        rows.append(line)
+
+    emit("# pursuit-env speed (medians; one run, so peers see the same machine load)\n")
+    emit("## 1. The env: WavePursuer vs HarmonicEvader, cluttered 128^2, defaults\n")
+    ours, info = ours_steps_per_second(steps)
+    emit("| env | steps/s | ours / peer |")
+    emit("|---|---|---|")
+    emit(f"| pursuit_evasion_v0 (2 PDE fields per step, scripted) | {ours:,.0f} | 1.00 |")
+    found = peers()
+    for name, make in found.items():
+        sps = peer_steps_per_second(make, steps if "tag" in name else max(steps // 10, 50))
+        emit(f"| {name}, random actions | {sps:,.0f} | {ours / sps:.2f} |")
+    if not found:
+        emit("| peers not installed: pip install -e '.[bench]' | | |")
+
+    emit("\n## 2. Batched env (learner evader_0 vs WavePursuer), env steps/s\n")
+    single = single_agent_steps_per_second(steps)
+    emit("| env | threads | env steps/s | / SingleAgentEnv |")
+    emit("|---|---|---|---|")
+    emit(f"| SingleAgentEnv | 1 | {single:,.0f} | 1.0x |")
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+    for B in (1, 8) if q else (1, 8, 64):
+        for threads in sorted({1, cpus}):
+            if B == 1 and threads > 1:
+                continue
+            sps = batched_steps_per_second(B, steps * (4 if B > 1 else 1), threads)
+            emit(f"| BatchedPursuitEnv B={B} | {threads} | {sps:,.0f} | {sps / single:.1f}x |")
+
+    if not args.no_train:
+        from stable_baselines3.common.vec_env import SubprocVecEnv
+
+        from pursuit_env.vector import BatchedPursuitEnv
+
+        B = 4 if q else 8
+        ts, n_steps = (512, 64) if q else (16384, 256)
+        emit(f"\n## 3. Training: SB3 PPO, {B} envs, {ts:,} steps\n")
+        emit("| vec env | frames/s | ratio |")
+        emit("|---|---|---|")
+        sub = SubprocVecEnv([_single_env for _ in range(B)])
+        sub_fps = ppo_fps(sub, ts, n_steps)
+        sub.close()
+        bat_fps = ppo_fps(
+            BatchedPursuitEnv(B, learner="evader_0", opponents="WavePursuer"), ts, n_steps
+        )
+        emit(f"| SubprocVecEnv x {B} SingleAgentEnv | {sub_fps:,.0f} | 1.0x |")
+        emit(f"| BatchedPursuitEnv B={B} | {bat_fps:,.0f} | {bat_fps / sub_fps:.1f}x |")
+
+    emit("\n## 4. Fields\n")
+    emit(
+        "| harmonic step, moving target (1 m/s, dt 0.1 s) | naive: assemble + spsolve | ours: sparse Green's paths | speed-up | max abs diff | factor + first solve | new paths / step | cache |"
     )
-    print("|---|---|---|---|---|---|---|---|")
-    for s in sizes:
-        r = bench_harmonic(s, steps)
-        print(
+    emit("|---|---|---|---|---|---|---|---|")
+    for s in (64, 128) if q else (64, 128, 256):
+        r = bench_harmonic(s, 40 if q else 300)
+        emit(
             f"| {s}^2 | {r['naive_ms']:.2f} ms | {r['ours_ms']:.3f} ms (mean {r['ours_mean_ms']:.3f}) | "
             f"{r['naive_ms'] / r['ours_ms']:.0f}x | {r['max_abs_diff']:.1e} | {r['reset_ms']:.0f} ms | "
-            f"{r['new_columns_per_step']:.2f} | {r['cache_mb']:.0f} MB |"
+            f"{r['new_per_step']:.2f} | {r['cache_mb']:.0f} MB |"
         )
-    print("\n## One Green's-function column (forward + back substitution)\n")
-    print("| grid | SciPy SuperLU (MMD) | cholespy | ratio |")
-    print("|---|---|---|---|")
-    for s in sizes:
-        r = bench_column_solve(s, repeat)
-        print(
-            f"| {s}^2 | {r['superlu_ms']:.3f} ms | {r['cholespy_ms']:.3f} ms | {r['superlu_ms'] / r['cholespy_ms']:.1f}x |"
-        )
-    print("\n## Time-stepped fields (numpy slicing), default parameters\n")
-    print(
-        "| grid | wave substep | wave env step (substeps) | diffusion substep | diffusion env step (substeps) |"
-    )
-    print("|---|---|---|---|---|")
-    for s in sizes:
-        r = bench_substeps(s, repeat)
-        print(
-            f"| {s}^2 | {r['wave_substep_us']:.0f} us | {r['wave_env_step_ms']:.2f} ms ({r['wave_substeps_per_step']}) | "
-            f"{r['diffusion_substep_us']:.0f} us | {r['diffusion_env_step_ms']:.2f} ms ({r['diffusion_substeps_per_step']}) |"
-        )
+    g = bench_green_entry(30 if q else 300)
+    emit(f"\nOne Green's-function vector at 128^2 ({g['n']:,} unknowns): sparse root path "
+         f"(at most {g['height']} entries) {g['sparse_path_us']:.0f} us against a dense column "
+         f"(SuperLU solve) {g['dense_column_us']:.0f} us: "
+         f"{g['dense_column_us'] / g['sparse_path_us']:.1f}x.")  # fmt: skip
+    w, n = bench_wave_step(30 if q else 300)
+    emit(f"Wave field env step at 128^2 ({n} substeps, compiled kernel): {w:.0f} us.")
+
+    emit("\n## 5. Memory and compilation\n")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    emit(f"Peak resident set of this run: {peak:,.0f} MB. Green's caches of section 1's env: "
+         f"{info['operators']} factorised operators, {info['column_cache_bytes'] / 2**20:.0f} MB "
+         f"(bounded: 32 MB per operator, at most 4 operators per map), "
+         f"{info['columns_solved']:,} paths solved, {info['columns_reused']:,} reused.")  # fmt: skip
+    if not q:
+        c = numba_cost()
+        emit(f"numba: import {c['warm_import_s']:.2f} s and first env step "
+             f"{c['warm_first_step_s']:.2f} s from the on-disk cache; with an empty cache "
+             f"(first use after install) import {c['cold_import_s']:.2f} s and first step "
+             f"{c['cold_first_step_s']:.2f} s (compiling every kernel).")  # fmt: skip
     return 0
 
 

@@ -30,14 +30,19 @@ def test_field_demo_reaches_target_and_writes_png(tmp_path, capsys):
 
 
 def test_bench_speed_quick_prints_ratios(capsys):
-    assert load_script("bench_speed").main(["--quick", "--sizes", "64", "--steps", "20"]) == 0
+    assert load_script("bench_speed").main(["--quick", "--no-train"]) == 0
     out = capsys.readouterr().out
+    ours = [ln for ln in out.splitlines() if ln.startswith("| pursuit_evasion_v0")]
+    assert len(ours) == 1 and float(ours[0].split("|")[2].replace(",", "")) > 0
+    batched = [ln for ln in out.splitlines() if ln.startswith("| BatchedPursuitEnv B=")]
+    assert len(batched) >= 2 and all(re.search(r"\| [\d.]+x \|$", ln) for ln in batched)
     rows = [ln for ln in out.splitlines() if ln.startswith("| 64^2")]
-    assert len(rows) == 3
+    assert len(rows) == 1
     speedup = float(re.search(r"\| (\d+)x \|", rows[0]).group(1))
     assert speedup > 1  # a ratio is printed; its size is the benchmark's business, not a test's
     diff = float(rows[0].split("|")[5])
     assert diff <= 1e-10
+    assert "Peak resident set" in out
 
 
 def test_readme_quick_start_matches_ci():
