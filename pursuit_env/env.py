@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -11,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from . import kernels
 from .config import EnvConfig, check_starts
 from .maps import make_map
 from .observations import (
@@ -38,45 +38,30 @@ def build_workspace(cfg: EnvConfig) -> Workspace:
     return make_map(cfg.map, seed=seed, **opts)
 
 
-def limit_actions(u: np.ndarray) -> np.ndarray:
-    """Finite actions ``(..., 2)`` scaled onto the unit disc where their norm exceeds 1.
-
-    Rows with a component beyond 1 are first divided by it (``hypot`` of huge finite
-    values would overflow to inf), then rows of norm above 1 by their norm. Shared by the
-    single and the batched env.
-    """
-    u = np.asarray(u, dtype=float)
-    big = np.abs(u).max(axis=-1, keepdims=True)
-    u = np.divide(u, big, out=u.copy(), where=big > 1.0)
-    norm = np.hypot(u[..., :1], u[..., 1:])
-    return np.divide(u, norm, out=u.copy(), where=norm > 1.0)
-
-
-def agent_infos(sim: PursuitSim, i: int, envs: Sequence[int] | None = None) -> list[dict[str, Any]]:
-    """The info dicts of agent row ``i`` in copies ``envs`` of ``sim`` (default: all), see
-    the env's Infos; vectorised over copies, shared by the single and the batched env."""
+def agent_infos(sim: PursuitSim, envs: Sequence[int] | None = None) -> list[list[dict[str, Any]]]:
+    """The info dicts (see the env's Infos) of every agent in copies ``envs`` of ``sim``
+    (default: all), ``[copy][agent]``; shared by the single and the batched env."""
     envs = np.arange(sim.batch) if envs is None else np.asarray(envs, dtype=np.intp)
-    np_ = sim.n_pursuers
     pos = sim.batch_positions[envs]
-    if i < np_:
-        opp = np.arange(np_, len(sim.agent_ids))
-        dist = np.linalg.norm(pos[:, opp] - pos[:, i : i + 1], axis=-1)
-        captured = np.zeros(len(envs), dtype=bool)
-    else:
-        opp = np.arange(np_)
-        dist = np.linalg.norm(pos[:, i : i + 1] - pos[:, opp], axis=-1)
-        captured = sim.batch_captured[envs, i - np_]
-    on = sim.batch_active[envs][:, opp]
-    nearest = np.where(on, dist, math.inf).min(axis=1)
-    comp = sim.workspace.component_of(pos[:, np.append(opp, i)])
-    no_path = ~(on & (comp[:, :-1] == comp[:, -1:])).any(axis=1)
+    ws = sim.workspace
+    nearest = np.empty(pos.shape[:2])
+    no_path = np.empty(pos.shape[:2], dtype=bool)
+    kernels.agent_summaries(
+        pos, sim.batch_active[envs], sim.n_pursuers, ws.occupancy, ws.components,
+        ws.cell_size, ws.width, ws.height, nearest, no_path,
+    )  # fmt: skip
+    captured = sim.batch_captured[envs]
+    np_ = sim.n_pursuers
     return [
-        {
-            "position": pos[k, i].copy(),
-            "captured": bool(captured[k]),
-            "distance_to_nearest_opponent": float(nearest[k]),
-            "no_path": bool(no_path[k]),
-        }
+        [
+            {
+                "position": pos[k, i].copy(),
+                "captured": bool(captured[k, i - np_]) if i >= np_ else False,
+                "distance_to_nearest_opponent": float(nearest[k, i]),
+                "no_path": bool(no_path[k, i]),
+            }
+            for i in range(pos.shape[1])
+        ]
         for k in range(len(envs))
     ]
 
@@ -231,7 +216,8 @@ class PursuitEvasionEnv(ParallelEnv):
             if not np.isfinite(u).all():
                 raise ValueError(f"action of {a} must be finite, got {u.tolist()}")
             out[i] = u
-        return limit_actions(out)
+        kernels.limit_actions(out[None])
+        return out
 
     def step(self, actions: Mapping[str, Any]):
         if not self.agents:
@@ -269,7 +255,7 @@ class PursuitEvasionEnv(ParallelEnv):
         return {a: o[i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        return {a: agent_infos(self.sim, i, [0])[0] for i, a in enumerate(self.possible_agents)}
+        return dict(zip(self.possible_agents, agent_infos(self.sim, [0])[0], strict=True))
 
     # ---------------------------------------------------------------- views
 

@@ -13,7 +13,15 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["cast_rays", "clip_moves", "closest_approach", "move_and_capture", "observe"]
+__all__ = [
+    "agent_summaries",
+    "cast_rays",
+    "clip_moves",
+    "closest_approach",
+    "limit_actions",
+    "move_and_capture",
+    "observe",
+]
 
 _JIT = {"cache": True, "nogil": True}
 
@@ -188,3 +196,52 @@ def observe(pos, vel, active, time_left, n_pursuers, width, height, v_ref, rays,
                 o[6 + 5 * N + k] = rays[b, i, k]
             for q in range(6 + 5 * N + K):
                 o[q] = min(max(o[q], -1.0), 1.0)
+
+
+@numba.njit(**_JIT)
+def limit_actions(u):
+    """Finite actions ``(B, N, 2)`` scaled onto the unit disc where their norm exceeds 1, in
+    place: a row with a component beyond 1 is first divided by it (``hypot`` of huge finite
+    values would overflow), then a row of norm above 1 by its norm."""
+    for b in range(u.shape[0]):
+        for i in range(u.shape[1]):
+            big = max(abs(u[b, i, 0]), abs(u[b, i, 1]))
+            if big > 1.0:
+                u[b, i, 0] /= big
+                u[b, i, 1] /= big
+            norm = math.hypot(u[b, i, 0], u[b, i, 1])
+            if norm > 1.0:
+                u[b, i, 0] /= norm
+                u[b, i, 1] /= norm
+
+
+@numba.njit(**_JIT)
+def _component(x, y, occ, comps, h, width, height):
+    ny, nx = occ.shape
+    if not (x >= 0.0 and x < width and y >= 0.0 and y < height):
+        return 0
+    ix = min(max(math.floor(x / h), 0), nx - 1)
+    iy = min(max(math.floor(y / h), 0), ny - 1)
+    return 0 if occ[iy, ix] else comps[iy, ix]
+
+
+@numba.njit(**_JIT)
+def agent_summaries(pos, active, n_pursuers, occ, comps, h, width, height, nearest, no_path):
+    """Per copy and agent: distance to the nearest active opponent (inf if none) and
+    whether no active opponent shares the agent's free component; ``(B, N)`` outputs."""
+    B, N = pos.shape[0], pos.shape[1]
+    for b in range(B):
+        for i in range(N):
+            lo, hi = (n_pursuers, N) if i < n_pursuers else (0, n_pursuers)
+            ci = _component(pos[b, i, 0], pos[b, i, 1], occ, comps, h, width, height)
+            best = math.inf
+            path = False
+            for j in range(lo, hi):
+                if not active[b, j]:
+                    continue
+                dx, dy = pos[b, j, 0] - pos[b, i, 0], pos[b, j, 1] - pos[b, i, 1]
+                best = min(best, math.sqrt(dx * dx + dy * dy))
+                cj = _component(pos[b, j, 0], pos[b, j, 1], occ, comps, h, width, height)
+                path = path or cj == ci
+            nearest[b, i] = best
+            no_path[b, i] = not path

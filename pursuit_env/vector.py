@@ -43,8 +43,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the trai
         "pursuit_env.vector needs stable-baselines3: pip install -e '.[train]'"
     ) from exc
 
+from . import kernels
 from .config import EnvConfig
-from .env import agent_infos, build_workspace, limit_actions
+from .env import agent_infos, build_workspace
 from .fields.stepping import TimeSteppedField
 from .observations import RayCaster, batch_observations, box, observation_size
 from .rewards import nearest_pursuer_distance, step_rewards
@@ -302,7 +303,7 @@ class BatchedPursuitEnv(VecEnv):
     def reset(self) -> np.ndarray:
         for e in range(self.num_envs):
             self._reset_copy(e, self._seeds[e])
-            self.reset_infos[e] = agent_infos(self.sim, self._li, [e])[0]
+            self.reset_infos[e] = agent_infos(self.sim, [e])[0][self._li]
         self._reset_seeds()
         self._reset_options()
         self._observe()
@@ -330,7 +331,8 @@ class BatchedPursuitEnv(VecEnv):
             i = self.possible_agents.index(aid)
             u[:, i] = pol.act(self._obs[:, i], live[:, i])
         u[:, self._li] = a
-        u = np.where(live[..., None], limit_actions(u), 0.0)
+        u[~live] = 0.0
+        kernels.limit_actions(u)
         np_ = sim.n_pursuers
         uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
         newly = sim.step_batch(u)
@@ -344,14 +346,14 @@ class BatchedPursuitEnv(VecEnv):
         obs = self._obs[:, self._li].copy()
         rewards = rew[:, self._li].astype(np.float32)
         dones = terminated | truncated
-        infos = agent_infos(sim, self._li)
+        infos = [row[self._li] for row in agent_infos(sim)]
         for e, info in enumerate(infos):
             info["TimeLimit.truncated"] = bool(truncated[e] and not terminated[e])
         if dones.any():
             for e in np.flatnonzero(dones):
                 infos[e]["terminal_observation"] = obs[e]
                 self._reset_copy(e, None)
-                self.reset_infos[e] = agent_infos(sim, self._li, [e])[0]
+                self.reset_infos[e] = agent_infos(sim, [e])[0][self._li]
             self._observe()
             obs = self._obs[:, self._li].copy()
         return obs, rewards, dones, infos

@@ -64,6 +64,45 @@ def _forward_paths(
 
 
 @numba.njit(**_JIT)
+def _lookup(unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices, data, parent,
+            rdiag, scratch, idx, val, lens):  # fmt: skip
+    """Slots of ``unknowns`` in the LRU cache, solving the missing vectors in place.
+
+    Hits are stamped first, so no slot requested in this call is evicted; a missing
+    vector takes a free slot while there is one, else the least recently used slot.
+    Returns ``(slots, filled, hits, misses)``.
+    """
+    out = np.empty(unknowns.size, dtype=np.intp)
+    hits = 0
+    for t in range(unknowns.size):
+        s = slot_of[unknowns[t]]
+        if s >= 0:
+            stamp[s] = clock
+            hits += 1
+    misses = 0
+    one = np.empty(1, dtype=np.int64)
+    dest = np.empty(1, dtype=np.int64)
+    for t in range(unknowns.size):
+        j = unknowns[t]
+        s = slot_of[j]
+        if s < 0:
+            if filled < owner.size:
+                s = filled
+                filled += 1
+            else:
+                s = np.argmin(stamp)  # stamps of this call's slots are the clock: the largest
+                slot_of[owner[s]] = -1
+            owner[s] = j
+            slot_of[j] = s
+            one[0], dest[0] = pos[j], s
+            _forward_paths(indptr, indices, data, parent, rdiag, one, dest, scratch, idx, val, lens)
+            misses += 1
+        stamp[s] = clock
+        out[t] = s
+    return out, filled, hits, misses
+
+
+@numba.njit(**_JIT)
 def gram(idx, val, lens, slots, mark):
     """``G[S, S] = Z Z^T`` from the cached slots of ``S`` (exactly symmetric).
 
@@ -94,6 +133,19 @@ def gram(idx, val, lens, slots, mark):
         for j in range(i + 1, m):
             out[j, i] = out[i, j]
     return out
+
+
+@numba.njit(**_JIT)
+def capacitance_solve(idx, val, lens, slots, mark, w, kappa, C, n):
+    """The rim system of :mod:`~pursuit_env.fields.harmonic` and its field, fused:
+    ``(diag((1 - w) / w) + kappa G_SS) y = kappa C 1``, then ``x = sum_j y_j z_j``."""
+    lhs = kappa * gram(idx, val, lens, slots, mark)
+    rhs = np.empty(slots.size)
+    for i in range(slots.size):
+        lhs[i, i] += (1.0 - w[i]) / w[i]
+        rhs[i] = kappa * C
+    y = spd_solve(lhs, rhs)
+    return y, combine_paths(idx, val, lens, slots, y, n)
 
 
 @numba.njit(**_JIT)
@@ -307,32 +359,28 @@ class GreenCache:
                 f"{self.capacity}; raise max_bytes"
             )
         self._clock += 1
-        out = self._slot_of[unknowns]
-        miss = out < 0
-        n_miss = int(miss.sum())
-        self.hits += unknowns.size - n_miss
-        if n_miss:
-            new = np.unique(unknowns[miss])
-            self.misses += new.size
-            self._stamp[out[~miss]] = self._clock  # protect the hits from eviction
-            take = np.arange(self._filled, min(self._filled + new.size, self.capacity))
-            self._filled += take.size
-            self._stamp[take] = self._clock
-            rest = new.size - take.size
-            if rest:  # evict the least recently used (never a slot requested now)
-                old = np.argpartition(self._stamp, rest - 1)[:rest]
-                self._slot_of[self._owner[old]] = -1
-                take = np.concatenate([take, old])
-            self.factor.forward_paths(new, take, self.idx, self.val, self.lens)
-            self._owner[take] = new
-            self._slot_of[new] = take
-            out = self._slot_of[unknowns]
-        self._stamp[out] = self._clock
+        f = self.factor
+        out, self._filled, hits, misses = _lookup(
+            unknowns, self._slot_of, self._owner, self._stamp, self._clock, self._filled,
+            f.pos, f.indptr, f.indices, f.data, f.parent, f.rdiag, f._scratch,
+            self.idx, self.val, self.lens,
+        )  # fmt: skip
+        self.hits += hits
+        self.misses += misses
         return out
 
     def gram(self, unknowns: np.ndarray) -> np.ndarray:
         """``G[S, S]`` for unknowns ``S`` (exactly symmetric)."""
         return gram(self.idx, self.val, self.lens, self.slots(unknowns), self._mark)
+
+    def capacitance(
+        self, unknowns: np.ndarray, w: np.ndarray, kappa: float, C: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``y`` of the capacitance system over ``unknowns`` (weights ``w``) and ``x``."""
+        return capacitance_solve(
+            self.idx, self.val, self.lens, self.slots(unknowns), self._mark,
+            np.asarray(w, float), float(kappa), float(C), self.factor.n,
+        )  # fmt: skip
 
     def combine(self, unknowns: np.ndarray, y: np.ndarray) -> np.ndarray:
         """``x = sum_j y_j z_j`` over unknowns ``j``: ``G[:, S] y`` in the factor's space."""

@@ -41,7 +41,7 @@ import scipy.sparse.linalg as spla
 from .._validate import positive
 from ..workspace import Workspace
 from .base import PotentialField
-from .green import GreenCache, LDLFactor, spd_solve
+from .green import GreenCache, LDLFactor
 from .operators import (
     Boundary,
     FreeCells,
@@ -238,10 +238,8 @@ class HarmonicField(PotentialField):
         ids = op.cells.index.ravel()[flat]
         if ids.size == 0:  # every target outside the unknowns (BVP-2, other component)
             return ids, np.zeros(0), np.zeros(op.cells.n)
-        lhs = KAPPA * op.cache.gram(ids)
-        lhs[np.diag_indices_from(lhs)] += (1.0 - w) / w
-        y = spd_solve(lhs, np.full(ids.size, KAPPA * self.C))
-        return ids, y, op.cache.combine(ids, y)
+        y, x = op.cache.capacitance(ids, w, KAPPA, self.C)
+        return ids, y, x
 
     def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
         op = self.operator
