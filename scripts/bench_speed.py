@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -109,7 +110,9 @@ def peers() -> dict[str, Callable[[], object]]:
     except ImportError:
         pass
     try:
-        from pettingzoo.sisl import pursuit_v5
+        with warnings.catch_warnings():  # pettingzoo's own deprecation notice on import
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from pettingzoo.sisl import pursuit_v5
 
         out["SISL pursuit_v5 (defaults)"] = pursuit_v5.parallel_env
     except ImportError:
