@@ -1,4 +1,4 @@
-"""The pursuit simulator: state, kinematics, capture. Pure numpy; knows nothing of PettingZoo.
+"""The pursuit simulator: state, kinematics, capture (compiled kernels); knows nothing of PettingZoo.
 
 Agents are points with single-integrator kinematics (the paper's eqs. 39-40): an action
 ``u`` with ``|u| <= 1`` moves agent ``i`` by ``dt * v_max[i] * u``, clipped to free space
