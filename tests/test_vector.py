@@ -79,7 +79,9 @@ def test_batched_field_pursuers_equal_separate_envs(kw):
 
 
 def test_captures_terminate_and_reset_copies_identically():
-    kw = dict(learner="evader_0", opponents="WavePursuer", pursuer_speed=2.0, evader_speed=0.3, map="open")
+    kw = dict(
+        learner="evader_0", opponents="WavePursuer", pursuer_speed=2.0, evader_speed=0.3, map="open"
+    )
     ended = assert_same_run(3, 120, max_cycles=200, **kw)
     assert ended >= 3  # a fast pursuer catches a slow evader: terminations, not truncations
 
