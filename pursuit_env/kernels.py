@@ -18,6 +18,7 @@ __all__ = [
     "cast_rays",
     "clip_moves",
     "closest_approach",
+    "components_of",
     "limit_actions",
     "move_and_capture",
     "observe",
@@ -218,11 +219,19 @@ def limit_actions(u):
 @numba.njit(**_JIT)
 def _component(x, y, occ, comps, h, width, height):
     ny, nx = occ.shape
-    if not (x >= 0.0 and x < width and y >= 0.0 and y < height):
+    if not (x >= 0.0 and x < width and y >= 0.0 and y < height):  # also NaN
         return 0
     ix = min(max(math.floor(x / h), 0), nx - 1)
     iy = min(max(math.floor(y / h), 0), ny - 1)
     return 0 if occ[iy, ix] else comps[iy, ix]
+
+
+@numba.njit(**_JIT)
+def components_of(p, occ, comps, h, width, height, out):
+    """Free-space component label of each point of ``p`` ``(m, 2)``: 0 where not free
+    (outside the rectangle, in a blocked cell, or not finite)."""
+    for r in range(p.shape[0]):
+        out[r] = _component(p[r, 0], p[r, 1], occ, comps, h, width, height)
 
 
 @numba.njit(**_JIT)

@@ -20,12 +20,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
-import numba
 import numpy as np
 from scipy import ndimage
 
 from ._validate import positive
-from .kernels import clip_moves
+from .kernels import clip_moves, components_of
 
 __all__ = [
     "Circle",
@@ -43,20 +42,6 @@ MAX_CELLS = 2048 * 2048
 # Clipped motion stops this fraction of a cell short of a blocked face, so that a
 # clipped point is never on the face itself (where floor() would put it inside).
 WALL_MARGIN = 1e-6
-
-
-@numba.njit(cache=True, nogil=True)
-def _free_component(p, occ, comps, h, width, height, out):
-    """Component label of each point of ``p`` (m, 2): 0 where not free."""
-    ny, nx = occ.shape
-    for r in range(p.shape[0]):
-        x, y = p[r, 0], p[r, 1]
-        if not (x >= 0.0 and x < width and y >= 0.0 and y < height):  # also NaN
-            out[r] = 0
-            continue
-        ix = min(max(math.floor(x / h), 0), nx - 1)
-        iy = min(max(math.floor(y / h), 0), ny - 1)
-        out[r] = 0 if occ[iy, ix] else comps[iy, ix]
 
 
 # --------------------------------------------------------------------------- shapes
@@ -402,7 +387,7 @@ class Workspace:
         p = self._as_points(points)
         flat = np.ascontiguousarray(p, dtype=float).reshape(-1, 2)
         out = np.empty(flat.shape[0], dtype=self.components.dtype)
-        _free_component(
+        components_of(
             flat, self.occupancy, self.components, self.cell_size, self.width, self.height, out
         )
         return out.reshape(p.shape[:-1])
