@@ -294,6 +294,12 @@ def main(argv: list[str] | None = None) -> int:
     emit("| env | steps/s | ours / peer |")
     emit("|---|---|---|")
     emit(f"| pursuit_evasion_v0 (2 PDE fields per step, scripted) | {ours:,.0f} | 1.00 |")
+    from pursuit_env import pursuit_evasion_v0
+
+    rand = peer_steps_per_second(pursuit_evasion_v0.parallel_env, steps)
+    emit(
+        f"| pursuit_evasion_v0, random actions (no planner, no field) | {rand:,.0f} | {ours / rand:.2f} |"
+    )
     found = peers()
     for name, make in found.items():
         sps = peer_steps_per_second(make, steps if "tag" in name else max(steps // 10, 50))
