@@ -43,9 +43,13 @@ except ImportError as exc:  # pragma: no cover - exercised only without the trai
         "pursuit_env.vector needs stable-baselines3: pip install -e '.[train]'"
     ) from exc
 
+from agents.controllers import normalise
+from agents.pursuers import DiffusionPursuer, WavePursuer, sink_radius
+
 from . import kernels
 from .config import EnvConfig
 from .env import agent_infos, build_workspace
+from .fields.base import FieldSample
 from .fields.stepping import TimeSteppedField
 from .observations import RayCaster, batch_observations, box, observation_size
 from .rewards import nearest_pursuer_distance, step_rewards
@@ -89,8 +93,6 @@ class _BatchedFieldPursuer:
     ``FieldPursuer._decide`` and ``Policy.act``'s output check), on arrays over copies."""
 
     def __init__(self, template, sim: PursuitSim, agent_id: str, threads: int = 1) -> None:
-        from agents.pursuers import sink_radius
-
         self.policy = template
         self.sim, self.agent_id = sim, agent_id
         self.index = sim.agent_ids.index(agent_id)
@@ -107,8 +109,6 @@ class _BatchedFieldPursuer:
 
     @staticmethod
     def supports(policy) -> bool:
-        from agents.pursuers import DiffusionPursuer, WavePursuer
-
         # BVP-2 pins each copy's own start, so its stencil differs per copy: not batched
         return type(policy) in (WavePursuer, DiffusionPursuer) and policy.boundary == "dirichlet"
 
@@ -145,8 +145,6 @@ class _BatchedFieldPursuer:
         out = np.zeros((B, 2))
         if ok.any():
             g = self.policy.direction(self._probe(pos[:, None, :]))[:, 0]
-            from agents.controllers import normalise
-
             out[ok] = normalise(g)[ok]
         n = np.hypot(out[:, 0], out[:, 1])
         if not np.isfinite(n).all():
@@ -166,9 +164,7 @@ class _BatchedFieldPursuer:
             ok = np.bincount(owner, weights=hit, minlength=len(targets)) > 0
         return ok & (comp > 0)
 
-    def _probe(self, points: np.ndarray):
-        from .fields.base import FieldSample
-
+    def _probe(self, points: np.ndarray) -> FieldSample:
         f = self.field
         u, gu = f.sample_copies(points)
         u0, gu0 = f.sample_copies(points, previous=True)
