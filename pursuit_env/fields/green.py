@@ -8,7 +8,7 @@ pair each) this module keeps, per cell ``j``, the *sparse* forward solve
     z_j = D^{-1/2} L^{-1} P e_j,        P A P^T = L D L^T,
 
 whose non-zeros lie on the path from ``j`` to the root of the elimination tree of ``L``
-(about 300 of 12,000 entries on the 128 x 128 cluttered map, at most 481). Every entry of
+(about 300 of 13,769 entries on the 128 x 128 cluttered map, at most 481). Every entry of
 ``G`` is then a sparse dot product, ``G_ab = z_a . z_b``, over the common part of two
 root paths. ``A`` is an M-matrix, so ``L^{-1}`` has non-negative entries: the forward solve
 and the dot products add terms of one sign, without cancellation, and tiny entries of
