@@ -240,22 +240,10 @@ class TimeSteppedField(PotentialField):
         self._S = np.zeros((batch, 2, n))  # two time levels per copy: U and U-
         self._cur = np.zeros(batch, dtype=np.int64)  # which level is U
         self._P = np.zeros((batch, n))  # U before the last env step
-        self._operator_arrays()
-
-    def _operator_arrays(self) -> None:
-        op = self._harmonic.operator if self._harmonic._op is not None else None
-        if op is not None:
-            self._unknown = op.unknown
-            self._deg = op.deg
-            self._mask = op.unknown.astype(float).ravel()
 
     @property
     def _U(self) -> np.ndarray:
         return self._S[0, self._cur[0]].reshape(self.workspace.shape)
-
-    @property
-    def _U_old(self) -> np.ndarray:
-        return self._S[0, 1 - self._cur[0]].reshape(self.workspace.shape)
 
     def _reset(self) -> None:
         self._start_copy(0, self.targets, self._start)
@@ -263,7 +251,10 @@ class TimeSteppedField(PotentialField):
     def _start_copy(self, e: int, targets: np.ndarray, start: np.ndarray | None) -> None:
         """Copy ``e`` at the harmonic solution of ``targets``, at rest."""
         self._harmonic.reset(targets, start=start)
-        self._operator_arrays()
+        op = self._harmonic.operator  # BVP-2: the operator of this start
+        if getattr(self, "_unknown", None) is not op.unknown:
+            self._unknown, self._deg = op.unknown, op.deg
+            self._mask = op.unknown.astype(float).ravel()
         u = self._harmonic.u.ravel()
         self._S[e, 0] = u
         self._S[e, 1] = u
