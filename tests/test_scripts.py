@@ -33,7 +33,8 @@ def test_bench_speed_quick_prints_ratios(capsys):
     assert load_script("bench_speed").main(["--quick", "--no-train"]) == 0
     out = capsys.readouterr().out
     ours = [ln for ln in out.splitlines() if ln.startswith("| pursuit_evasion_v0")]
-    assert len(ours) == 1 and float(ours[0].split("|")[2].replace(",", "")) > 0
+    assert len(ours) == 2  # scripted, and under random actions as the peers run
+    assert all(float(ln.split("|")[2].replace(",", "")) > 0 for ln in ours)
     batched = [ln for ln in out.splitlines() if ln.startswith("| BatchedPursuitEnv B=")]
     assert len(batched) >= 2 and all(re.search(r"\| [\d.]+x \|$", ln) for ln in batched)
     rows = [ln for ln in out.splitlines() if ln.startswith("| 64^2")]
