@@ -97,9 +97,10 @@ def closest_approach(p0, p1, e0, e1):
 @numba.njit(**_JIT)
 def move_and_capture(
     pos, actions, speeds, active, captured, capture_times, step_count, n_pursuers, dt,
-    capture_radius, terminate, occ, h, margin, vel, newly,
+    capture_radius, terminate, occ, h, margin, vel, newly, run,
 ):  # fmt: skip
-    """One kinematic step of every env: move, clip, detect captures (closest approach).
+    """One kinematic step of every env with ``run[b]``: move, clip, detect captures
+    (closest approach); the other envs are left exactly as they are.
 
     ``pos`` ``(B, N, 2)`` is updated in place, ``vel`` and ``newly`` ``(B, n_evaders)`` are
     written; ``active``, ``captured``, ``capture_times`` are updated; ``step_count`` ``(B,)``
@@ -110,11 +111,15 @@ def move_and_capture(
     disp = np.zeros_like(pos)
     for b in range(B):
         for i in range(N):
-            if active[b, i]:
+            if run[b] and active[b, i]:
                 disp[b, i, 0] = (dt * speeds[i]) * actions[b, i, 0]
                 disp[b, i, 1] = (dt * speeds[i]) * actions[b, i, 1]
     clip_moves(pos, disp, occ, h, margin)
     for b in range(B):
+        if not run[b]:
+            for e in range(N - n_pursuers):
+                newly[b, e] = False
+            continue
         for i in range(N):
             vel[b, i, 0] = (pos[b, i, 0] - old[b, i, 0]) / dt
             vel[b, i, 1] = (pos[b, i, 1] - old[b, i, 1]) / dt

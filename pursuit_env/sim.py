@@ -196,18 +196,22 @@ class PursuitSim:
             )
         return self.step_batch(np.asarray(actions, dtype=float)[None])[0]
 
-    def step_batch(self, actions: np.ndarray) -> np.ndarray:
-        """Move every copy by its actions ``(B, N, 2)``; return the new captures ``(B, n_evaders)``."""
+    def step_batch(self, actions: np.ndarray, run: np.ndarray | None = None) -> np.ndarray:
+        """Move every copy by its actions ``(B, N, 2)``; return the new captures ``(B, n_evaders)``.
+
+        With ``run`` ``(B,)`` bool, only those copies step; the others keep their state.
+        """
         cfg = self.config
-        self.batch_step_count += 1
-        vel = np.empty_like(self.batch_positions)
+        run = np.ones(self.batch, dtype=bool) if run is None else np.asarray(run, dtype=bool)
+        self.batch_step_count += run
+        vel = self.batch_velocities.copy()
         newly = np.empty((self.batch, self.n_evaders), dtype=bool)
         move_and_capture(
             self.batch_positions, np.ascontiguousarray(actions, dtype=float), self.speeds,
             self.batch_active, self.batch_captured, self.batch_capture_times,
             self.batch_step_count, self.n_pursuers, cfg.dt, cfg.capture_radius,
             cfg.terminate_on_capture, self.workspace.occupancy, self.workspace.cell_size,
-            WALL_MARGIN * self.workspace.cell_size, vel, newly,
+            WALL_MARGIN * self.workspace.cell_size, vel, newly, run,
         )  # fmt: skip
         self.batch_velocities = vel
         return newly

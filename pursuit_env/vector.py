@@ -56,7 +56,7 @@ from .rewards import nearest_pursuer_distance, step_rewards
 from .rollout import policy_rng
 from .sim import PursuitSim, SimView
 
-__all__ = ["BatchedPursuitEnv"]
+__all__ = ["BatchedCopies", "BatchedPursuitEnv", "BatchedPursuitVectorEnv"]
 
 
 class _Copy:
@@ -176,6 +176,145 @@ class _BatchedFieldPursuer:
         return FieldSample(f.C - u, -gu, -du, -dgu)
 
 
+class BatchedCopies:
+    """The state and the step of ``num_envs`` single-agent envs on one map, with no
+    vector-env API: what :class:`BatchedPursuitEnv` (stable-baselines3) and
+    :class:`BatchedPursuitVectorEnv` (Gymnasium) share.
+
+    Parameters are those of :class:`BatchedPursuitEnv`.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        learner: str = "evader_0",
+        opponents: str | Mapping[str, str] = "WavePursuer",
+        opponent_kwargs: Mapping[str, Any] | None = None,
+        threads: int | None = None,
+        **cfg: Any,
+    ) -> None:
+        import agents
+
+        if not isinstance(num_envs, int | np.integer) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if threads is None:
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
+            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+        if cfg.get("render_mode") is not None:
+            raise ValueError("the batched envs do not render; use SingleAgentEnv for pictures")
+        self.num_envs = B = int(num_envs)
+        self.threads = threads
+        self.config = EnvConfig.from_kwargs(**cfg)
+        if self.config.observe_field:
+            raise ValueError(
+                "observe_field=True is not supported by the batched envs; use SubprocVecEnv "
+                "over SingleAgentEnv"
+            )
+        self.workspace = build_workspace(self.config)
+        self.sim = PursuitSim(self.config, self.workspace, batch=B)
+        self.possible_agents = list(self.config.agent_ids)
+        if learner not in self.possible_agents:
+            raise ValueError(f"learner {learner!r} is not an agent; agents: {self.possible_agents}")
+        self.learner = learner
+        self.li = self.possible_agents.index(learner)
+        kwargs = dict(opponent_kwargs or {})
+        others = [a for a in self.possible_agents if a != learner]
+        if isinstance(opponents, Mapping):
+            missing = [a for a in others if a not in opponents]
+            if missing:
+                raise ValueError(f"opponents has no policy for {missing}")
+            names = {a: opponents[a] for a in others}
+        elif isinstance(opponents, str):
+            names = dict.fromkeys(others, opponents)
+        else:
+            raise TypeError("opponents must be a policy name or a mapping agent id -> name")
+        self.opponents: dict[str, _PerCopy | _BatchedFieldPursuer] = {}
+        for a, name in names.items():
+            template = agents.make_policy(name, **kwargs)
+            if _BatchedFieldPursuer.supports(template):
+                self.opponents[a] = _BatchedFieldPursuer(template, self.sim, a, threads)
+            else:
+                self.opponents[a] = _PerCopy(
+                    lambda name=name: agents.make_policy(name, **kwargs), self.sim, a
+                )
+        n = len(self.possible_agents)
+        self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)
+        self._v_ref = float(max(self.config.speeds))
+        self._horizon = self.config.max_cycles * self.config.dt
+        self._rngs: list[np.random.Generator | None] = [None] * B
+        self._gone = np.zeros((B, n), dtype=bool)  # left env.agents this episode
+        self._d_nearest = np.zeros((B, self.config.n_evaders))
+        self.obs = np.zeros((B, n, observation_size(n, self.config.n_rays)), np.float32)
+        self.observation_space = box(self.obs.shape[-1])
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def reset_copy(self, e: int, seed: int | None) -> dict[str, Any]:
+        """Start copy ``e``'s next episode as ``SingleAgentEnv.reset(seed=seed)`` does
+        (gymnasium seeds the copy's generator with ``seed``; the episode's env seed is
+        ``seed``, or the generator's next draw); returns the learner's info. Call
+        :meth:`observe` after the resets."""
+        if seed is not None:
+            self._rngs[e], _ = gymnasium.utils.seeding.np_random(seed)
+        elif self._rngs[e] is None:
+            self._rngs[e], _ = gymnasium.utils.seeding.np_random()
+        env_seed = seed if seed is not None else int(self._rngs[e].integers(2**31 - 1))
+        rng = np.random.default_rng(env_seed)
+        starts = dict(self.config.starts or {})
+        self.sim.reset(self.sim.sample_starts(rng, starts), env=e)
+        self._gone[e] = False
+        np_ = self.sim.n_pursuers
+        self._d_nearest[e] = nearest_pursuer_distance(
+            self.sim.batch_distances()[e], self.sim.batch_active[e, :np_]
+        )
+        for k, aid in enumerate(self.possible_agents):
+            if aid in self.opponents:
+                self.opponents[aid].reset_copy(e, policy_rng(env_seed, k))
+        return agent_infos(self.sim, [e])[0][self.li]
+
+    def observe(self) -> np.ndarray:
+        """Every agent's observation ``(B, N, obs)`` float32 (kept in :attr:`obs`)."""
+        self.obs = batch_observations(self.sim, self._rays, self._v_ref, self._horizon).astype(
+            np.float32
+        )
+        return self.obs
+
+    def step(self, actions: np.ndarray, run: np.ndarray | None = None):
+        """One step of the copies with ``run`` (default all), the learner playing
+        ``actions`` ``(B, 2)``: ``(rewards, terminated, truncated, infos)``, with zeros,
+        False and the current infos for the others. Call :meth:`observe` after."""
+        B, n = self.num_envs, len(self.possible_agents)
+        a = np.asarray(actions)
+        if a.dtype.kind not in "iuf" or a.shape != (B, 2):
+            raise ValueError(f"actions must be a real ({B}, 2) array, got {a.dtype} {a.shape}")
+        with np.errstate(over="ignore"):
+            a = a.astype(float)
+        if not np.isfinite(a).all():
+            raise ValueError("actions must be finite")
+        run = np.ones(B, dtype=bool) if run is None else np.asarray(run, dtype=bool)
+        sim = self.sim
+        live = ~self._gone & run[:, None]
+        u = np.zeros((B, n, 2))
+        for aid, pol in self.opponents.items():
+            i = self.possible_agents.index(aid)
+            u[:, i] = pol.act(self.obs[:, i], live[:, i])
+        u[:, self.li] = a
+        u[~live] = 0.0
+        kernels.limit_actions(u)
+        np_ = sim.n_pursuers
+        uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
+        newly = sim.step_batch(u, run)
+        d_after = nearest_pursuer_distance(sim.batch_distances(), sim.batch_active[:, :np_])
+        rew = step_rewards(self.config, uncaptured_before, newly, self._d_nearest, d_after)
+        self._d_nearest[run] = d_after[run]
+        truncated = run & (sim.batch_step_count >= self.config.max_cycles)
+        terminated = run & ~sim.batch_active[:, self.li]
+        self._gone[run] |= ~sim.batch_active[run] | truncated[run, None]
+        rewards = np.where(run, rew[:, self.li], 0.0)
+        infos = [row[self.li] for row in agent_infos(sim)]
+        return rewards, terminated, truncated, infos
+
+
 class BatchedPursuitEnv(VecEnv):
     """``num_envs`` copies of ``SingleAgentEnv`` on one map, as one SB3 ``VecEnv``.
 
@@ -209,101 +348,25 @@ class BatchedPursuitEnv(VecEnv):
         threads: int | None = None,
         **cfg: Any,
     ) -> None:
-        import agents
-
-        if threads is None:
-            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-        if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
-            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
-        self.threads = threads
-
-        if not isinstance(num_envs, int | np.integer) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if cfg.get("render_mode") is not None:
-            raise ValueError("BatchedPursuitEnv does not render; use SingleAgentEnv for pictures")
-        self.config = EnvConfig.from_kwargs(**cfg)
-        if self.config.observe_field:
-            raise ValueError(
-                "observe_field=True is not supported by BatchedPursuitEnv; use SubprocVecEnv "
-                "over SingleAgentEnv"
-            )
-        self.workspace = build_workspace(self.config)
-        self.sim = PursuitSim(self.config, self.workspace, batch=int(num_envs))
-        self.possible_agents = list(self.config.agent_ids)
-        if learner not in self.possible_agents:
-            raise ValueError(f"learner {learner!r} is not an agent; agents: {self.possible_agents}")
-        self.learner = learner
-        self._li = self.possible_agents.index(learner)
-        kwargs = dict(opponent_kwargs or {})
-        others = [a for a in self.possible_agents if a != learner]
-        if isinstance(opponents, Mapping):
-            missing = [a for a in others if a not in opponents]
-            if missing:
-                raise ValueError(f"opponents has no policy for {missing}")
-            names = {a: opponents[a] for a in others}
-        elif isinstance(opponents, str):
-            names = dict.fromkeys(others, opponents)
-        else:
-            raise TypeError("opponents must be a policy name or a mapping agent id -> name")
-        self.opponents: dict[str, _PerCopy | _BatchedFieldPursuer] = {}
-        for a, name in names.items():
-            template = agents.make_policy(name, **kwargs)
-            if _BatchedFieldPursuer.supports(template):
-                self.opponents[a] = _BatchedFieldPursuer(template, self.sim, a, self.threads)
-            else:
-                self.opponents[a] = _PerCopy(
-                    lambda name=name: agents.make_policy(name, **kwargs), self.sim, a
-                )
-        n = len(self.possible_agents)
-        self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)
-        self._v_ref = float(max(self.config.speeds))
-        self._horizon = self.config.max_cycles * self.config.dt
-        self._rngs: list[np.random.Generator | None] = [None] * int(num_envs)
-        self._gone = np.zeros((int(num_envs), n), dtype=bool)  # left env.agents this episode
-        self._d_nearest = np.zeros((int(num_envs), self.config.n_evaders))
-        self._obs = np.zeros(
-            (int(num_envs), n, observation_size(n, self.config.n_rays)), np.float32
+        self.copies = BatchedCopies(num_envs, learner, opponents, opponent_kwargs, threads, **cfg)
+        c = self.copies
+        self.sim, self.opponents, self.learner, self.threads = (
+            c.sim,
+            c.opponents,
+            c.learner,
+            c.threads,
         )
         self._actions: np.ndarray | None = None
         self.render_mode = None
-        action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        super().__init__(int(num_envs), box(self._obs.shape[-1]), action_space)
-
-    # ---------------------------------------------------------------- episodes
-
-    def _reset_copy(self, e: int, seed: int | None) -> None:
-        # SingleAgentEnv.reset: gymnasium seeds its generator with `seed`; the episode's env
-        # seed is `seed`, or the generator's next draw.
-        if seed is not None:
-            self._rngs[e], _ = gymnasium.utils.seeding.np_random(seed)
-        elif self._rngs[e] is None:
-            self._rngs[e], _ = gymnasium.utils.seeding.np_random()
-        env_seed = seed if seed is not None else int(self._rngs[e].integers(2**31 - 1))
-        rng = np.random.default_rng(env_seed)
-        starts = dict(self.config.starts or {})
-        self.sim.reset(self.sim.sample_starts(rng, starts), env=e)
-        self._gone[e] = False
-        np_ = self.sim.n_pursuers
-        self._d_nearest[e] = nearest_pursuer_distance(
-            self.sim.batch_distances()[e], self.sim.batch_active[e, :np_]
-        )
-        for k, aid in enumerate(self.possible_agents):
-            if aid in self.opponents:
-                self.opponents[aid].reset_copy(e, policy_rng(env_seed, k))
-
-    def _observe(self) -> None:
-        self._obs = batch_observations(self.sim, self._rays, self._v_ref, self._horizon).astype(
-            np.float32
-        )
+        super().__init__(c.num_envs, c.observation_space, c.action_space)
 
     def reset(self) -> np.ndarray:
+        c = self.copies
         for e in range(self.num_envs):
-            self._reset_copy(e, self._seeds[e])
-            self.reset_infos[e] = agent_infos(self.sim, [e])[0][self._li]
+            self.reset_infos[e] = c.reset_copy(e, self._seeds[e])
         self._reset_seeds()
         self._reset_options()
-        self._observe()
-        return self._obs[:, self._li].copy()
+        return c.observe()[:, c.li].copy()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -311,48 +374,19 @@ class BatchedPursuitEnv(VecEnv):
     def step_wait(self):
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
-        a = self._actions
-        self._actions = None
-        B, n = self.num_envs, len(self.possible_agents)
-        if a.dtype.kind not in "iuf" or a.shape != (B, 2):
-            raise ValueError(f"actions must be a real ({B}, 2) array, got {a.dtype} {a.shape}")
-        with np.errstate(over="ignore"):
-            a = a.astype(float)
-        if not np.isfinite(a).all():
-            raise ValueError("actions must be finite")
-        sim = self.sim
-        live = ~self._gone
-        u = np.zeros((B, n, 2))
-        for aid, pol in self.opponents.items():
-            i = self.possible_agents.index(aid)
-            u[:, i] = pol.act(self._obs[:, i], live[:, i])
-        u[:, self._li] = a
-        u[~live] = 0.0
-        kernels.limit_actions(u)
-        np_ = sim.n_pursuers
-        uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
-        newly = sim.step_batch(u)
-        d_after = nearest_pursuer_distance(sim.batch_distances(), sim.batch_active[:, :np_])
-        rew = step_rewards(self.config, uncaptured_before, newly, self._d_nearest, d_after)
-        self._d_nearest = d_after
-        truncated = sim.batch_step_count >= self.config.max_cycles
-        terminated = ~sim.batch_active[:, self._li]
-        self._gone |= ~sim.batch_active | truncated[:, None]
-        self._observe()
-        obs = self._obs[:, self._li].copy()
-        rewards = rew[:, self._li].astype(np.float32)
+        a, self._actions = self._actions, None
+        c = self.copies
+        rewards, terminated, truncated, infos = c.step(a)
+        obs = c.observe()[:, c.li].copy()
         dones = terminated | truncated
-        infos = [row[self._li] for row in agent_infos(sim)]
         for e, info in enumerate(infos):
             info["TimeLimit.truncated"] = bool(truncated[e] and not terminated[e])
         if dones.any():
             for e in np.flatnonzero(dones):
                 infos[e]["terminal_observation"] = obs[e]
-                self._reset_copy(e, None)
-                self.reset_infos[e] = agent_infos(sim, [e])[0][self._li]
-            self._observe()
-            obs = self._obs[:, self._li].copy()
-        return obs, rewards, dones, infos
+                self.reset_infos[e] = c.reset_copy(e, None)
+            obs = c.observe()[:, c.li].copy()
+        return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
         pass
@@ -382,3 +416,91 @@ class BatchedPursuitEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._indices(indices)]
+
+
+class BatchedPursuitVectorEnv(gymnasium.vector.VectorEnv):
+    """The batch as a Gymnasium ``VectorEnv``: the same copies and step as
+    :class:`BatchedPursuitEnv`, Gymnasium's API and autoreset.
+
+    Parameters
+    ----------
+    num_envs, learner, opponents, opponent_kwargs, threads, **cfg
+        As for :class:`BatchedPursuitEnv`.
+    autoreset_mode : gymnasium.vector.AutoresetMode
+        ``NEXT_STEP`` (Gymnasium's default: the step after an episode's end resets that
+        copy, ignores its action and returns reward 0) or ``SAME_STEP`` (the copy resets
+        at once; its last observation and info in ``infos["final_obs"]`` and
+        ``infos["final_info"]``). Copy ``i`` equals ``SingleAgentEnv`` ``i`` of a
+        ``SyncVectorEnv`` in the same mode, seeded alike (``reset(seed=s)`` seeds copy
+        ``i`` with ``s + i``), bit for bit (``tests/test_vector.py``).
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        learner: str = "evader_0",
+        opponents: str | Mapping[str, str] = "WavePursuer",
+        opponent_kwargs: Mapping[str, Any] | None = None,
+        threads: int | None = None,
+        autoreset_mode: gymnasium.vector.AutoresetMode = gymnasium.vector.AutoresetMode.NEXT_STEP,
+        **cfg: Any,
+    ) -> None:
+        modes = (gymnasium.vector.AutoresetMode.NEXT_STEP, gymnasium.vector.AutoresetMode.SAME_STEP)
+        if autoreset_mode not in modes:
+            raise ValueError(f"autoreset_mode must be one of {modes}, got {autoreset_mode!r}")
+        self.copies = c = BatchedCopies(
+            num_envs, learner, opponents, opponent_kwargs, threads, **cfg
+        )
+        self.num_envs = c.num_envs
+        self.single_observation_space = c.observation_space
+        self.single_action_space = c.action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(c.observation_space, c.num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(c.action_space, c.num_envs)
+        self.metadata = {"autoreset_mode": autoreset_mode}
+        self.autoreset_mode = autoreset_mode
+        self.render_mode = None
+        self._autoreset = np.zeros(c.num_envs, dtype=bool)
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        if options:
+            raise ValueError(f"reset options are not supported by the batched env, got {options}")
+        n = self.num_envs
+        seeds = (
+            [None] * n
+            if seed is None
+            else [seed + i for i in range(n)]
+            if isinstance(seed, int)
+            else list(seed)
+        )
+        if len(seeds) != n:
+            raise ValueError(f"seed must be an int or a list of {n} seeds, got {len(seeds)}")
+        infos: dict[str, Any] = {}
+        for e in range(n):
+            infos = self._add_info(infos, self.copies.reset_copy(e, seeds[e]), e)
+        self._autoreset[:] = False
+        return self.copies.observe()[:, self.copies.li].copy(), infos
+
+    def step(self, actions: np.ndarray):
+        c = self.copies
+        infos: dict[str, Any] = {}
+        if self.autoreset_mode == gymnasium.vector.AutoresetMode.NEXT_STEP:
+            again = self._autoreset.copy()
+            rewards, terminated, truncated, per = c.step(actions, run=~again)
+            for e in np.flatnonzero(again):
+                per[e] = c.reset_copy(e, None)
+            obs = c.observe()[:, c.li].copy()
+            for e in range(self.num_envs):
+                infos = self._add_info(infos, per[e], e)
+        else:
+            rewards, terminated, truncated, per = c.step(actions)
+            obs = c.observe()[:, c.li].copy()
+            done = terminated | truncated
+            for e in range(self.num_envs):
+                if done[e]:
+                    infos = self._add_info(infos, {"final_obs": obs[e], "final_info": per[e]}, e)
+                    per[e] = c.reset_copy(e, None)
+                infos = self._add_info(infos, per[e], e)
+            if done.any():
+                obs = c.observe()[:, c.li].copy()
+        self._autoreset = terminated | truncated
+        return obs, rewards, terminated, truncated, infos

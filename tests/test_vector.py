@@ -130,3 +130,66 @@ def test_sb3_ppo_trains_on_the_batch():
     assert model.num_timesteps >= 64
     action, _ = model.predict(v.reset(), deterministic=True)
     assert action.shape == (4, 2)
+
+
+def _same_vector_infos(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        if key in ("final_obs", "final_info"):
+            for x, y in zip(a[key], b[key], strict=True):
+                if isinstance(x, dict):
+                    assert x.keys() == y.keys()
+                    for k in x:
+                        np.testing.assert_array_equal(x[k], y[k])
+                elif x is None:
+                    assert y is None
+                else:
+                    np.testing.assert_array_equal(x, y)
+        else:
+            np.testing.assert_array_equal(a[key], b[key])
+            assert a[key].dtype == b[key].dtype
+
+
+@pytest.mark.parametrize("mode", ["NEXT_STEP", "SAME_STEP"])
+def test_gymnasium_vector_env_equals_sync_vector_env(mode):
+    import gymnasium
+
+    from pursuit_env.vector import BatchedPursuitVectorEnv
+
+    mode = getattr(gymnasium.vector.AutoresetMode, mode)
+    kw = dict(learner="evader_0", opponents="WavePursuer", max_cycles=30, map="open")
+    ref = gymnasium.vector.SyncVectorEnv(
+        [lambda: SingleAgentEnv(**kw) for _ in range(3)], autoreset_mode=mode
+    )
+    bat = BatchedPursuitVectorEnv(3, autoreset_mode=mode, **kw)
+    assert bat.observation_space == ref.observation_space
+    assert bat.single_action_space == ref.single_action_space
+    o1, i1 = ref.reset(seed=5)
+    o2, i2 = bat.reset(seed=5)
+    np.testing.assert_array_equal(o1, o2)
+    _same_vector_infos(i1, i2)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(100):
+        act = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        r1, r2 = ref.step(act), bat.step(act)
+        for x, y in zip(r1[:4], r2[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+            assert x.dtype == y.dtype
+        _same_vector_infos(r1[4], r2[4])
+        ended += int((r1[2] | r1[3]).sum())
+    assert ended >= 6  # truncations every 30 steps: the autoreset path was compared
+
+
+def test_gymnasium_vector_env_refuses_bad_arguments():
+    import gymnasium
+
+    from pursuit_env.vector import BatchedPursuitVectorEnv
+
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        BatchedPursuitVectorEnv(2, autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED)
+    v = BatchedPursuitVectorEnv(2, map="open")
+    with pytest.raises(ValueError, match="seed"):
+        v.reset(seed=[1, 2, 3])
+    with pytest.raises(ValueError, match="options"):
+        v.reset(options={"starts": {}})
