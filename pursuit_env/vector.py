@@ -1,4 +1,6 @@
-"""A batch of single-agent envs on one map, stepped together: a stable-baselines3 ``VecEnv``.
+"""A batch of single-agent envs on one map, stepped together: a stable-baselines3 ``VecEnv``
+(:class:`BatchedPursuitEnv`) and a Gymnasium ``VectorEnv`` (:class:`BatchedPursuitVectorEnv`)
+over one core (:class:`BatchedCopies`).
 
 :class:`BatchedPursuitEnv` holds ``num_envs`` copies of
 :class:`~pursuit_env.single_agent.SingleAgentEnv` (one learner, scripted opponents) in
@@ -16,7 +18,7 @@ start, a different stencil per copy). Every other policy (harmonic fields, learn
 without the batch speed-up for that policy.
 
 Not supported here (use ``SubprocVecEnv`` over ``SingleAgentEnv``): rendering and
-``observe_field=True``. Needs the ``train`` extra (stable-baselines3).
+``observe_field=True``. Importing the module needs the ``train`` extra (stable-baselines3).
 
 Example
 -------
