@@ -66,7 +66,9 @@ class Args:
     time_budget_s: float | None = None
     """stop training once this many wall-clock seconds of model.learn have passed"""
     n_envs: int = 2
-    """parallel envs: SubprocVecEnv when > 1, else DummyVecEnv"""
+    """parallel envs: SubprocVecEnv when > 1, else DummyVecEnv (or the copies of --vec-env batched)"""
+    vec_env: str = "subproc"
+    """subproc (SubprocVecEnv / DummyVecEnv over single envs) or batched (pursuit_env.vector.BatchedPursuitEnv: the same episodes, stepped together)"""
     seed: int = 0
     """seeds SB3 (python, numpy, torch) and the training envs (seed + i); keep seeds below 10000"""
     eval_seed_offset: int = 1000
@@ -157,6 +159,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
             kw["type"] = tp
         if f.name == "algo":
             kw["choices"] = ["ppo", "sac"]
+        if f.name == "vec_env":
+            kw["choices"] = ["subproc", "batched"]
         ap.add_argument(flag, **kw)
     return Args(**vars(ap.parse_args(argv)))
 
@@ -268,8 +272,14 @@ def main(argv: list[str] | None = None) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
 
     # --- vectorised envs --------------------------------------------------------------------
-    fns = [make_env(args.env_id, kwargs, args.seed + i) for i in range(args.n_envs)]
-    venv = VecMonitor(SubprocVecEnv(fns) if args.n_envs > 1 else DummyVecEnv(fns))
+    if args.vec_env == "batched":
+        from pursuit_env.vector import BatchedPursuitEnv
+
+        defaults = pursuit_env.single_agent.GYM_IDS[args.env_id]
+        venv = VecMonitor(BatchedPursuitEnv(args.n_envs, **{**defaults, **kwargs}))
+    else:
+        fns = [make_env(args.env_id, kwargs, args.seed + i) for i in range(args.n_envs)]
+        venv = VecMonitor(SubprocVecEnv(fns) if args.n_envs > 1 else DummyVecEnv(fns))
     eval_seed = args.seed + args.eval_seed_offset
     eval_env = VecMonitor(DummyVecEnv([make_env(args.env_id, kwargs, eval_seed)]))
 

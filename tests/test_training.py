@@ -126,6 +126,19 @@ def test_learner_and_opponents_by_name(train, tmp_path):
     assert pol.trained_as == "pursuer_0"
 
 
+def test_batched_vec_env_trains_and_records_the_same_config(train, tmp_path):
+    argv = [
+        "--vec-env", "batched", "--env-kwargs", OPEN, "--total-timesteps", "256",
+        "--n-steps", "32", "--batch-size", "64", "--n-envs", "4", "--eval-freq", "0",
+        "--checkpoint-freq", "0", "--out-dir", str(tmp_path), "--run-name", "v",
+        "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv) == 0
+    cfg = json.loads((tmp_path / "v" / "model.json").read_text())
+    assert cfg["training"]["timesteps"] >= 256 and "WavePursuer" in cfg["opponents"]["pursuer_0"]
+    assert agents.LearnedPolicy(tmp_path / "v" / "model.zip").trained_as == "evader_0"
+
+
 def test_sac_smoke_and_algorithm_detection_without_config(train, tmp_path):
     argv = [
         "--algo", "sac", "--env-kwargs", OPEN, "--total-timesteps", "300",
