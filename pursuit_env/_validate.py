@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["at_most", "finite", "non_negative", "positive"]
+__all__ = ["at_most", "finite", "non_negative", "positive", "positive_int"]
 
 
 def at_most(name: str, value: float, bound: float, why: str) -> float:
@@ -47,3 +47,10 @@ def non_negative(name: str, value: Any) -> float:
     if v < 0.0:
         raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
     return v
+
+
+def positive_int(name: str, value: Any) -> int:
+    """``int(value)``, or a ValueError naming ``name`` unless an integer >= 1 (not a bool)."""
+    if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)

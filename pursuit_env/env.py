@@ -38,6 +38,20 @@ def build_workspace(cfg: EnvConfig) -> Workspace:
     return make_map(cfg.map, seed=seed, **opts)
 
 
+def advance(
+    sim: PursuitSim, actions: np.ndarray, d_nearest: np.ndarray, run: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Step the copies of ``sim`` with ``run`` (default all) by valid ``actions`` ``(B, N, 2)``;
+    return every agent's reward ``(B, N)`` and each evader's new distance to its nearest
+    active pursuer ``(B, n_evaders)`` (``d_nearest`` is the one before the step, for the
+    distance shaping). Shared by the single and the batched env."""
+    np_ = sim.n_pursuers
+    uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
+    newly = sim.step_batch(actions, run)
+    d_after = nearest_pursuer_distance(sim.batch_distances(), sim.batch_active[:, :np_])
+    return step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after), d_after
+
+
 def agent_infos(sim: PursuitSim, envs: Sequence[int] | None = None) -> list[list[dict[str, Any]]]:
     """The info dicts (see the env's Infos) of every agent in copies ``envs`` of ``sim``
     (default: all), ``[copy][agent]``; shared by the single and the batched env."""
@@ -224,12 +238,8 @@ class PursuitEvasionEnv(ParallelEnv):
             raise RuntimeError("step() called with no live agents: call reset() first")
         u = self._validate_actions(actions)
         sim = self.sim
-        np_ = sim.n_pursuers
-        uncaptured_before = sim.active[np_:] & ~sim.captured
-        newly = sim.step(u)
-        d_after = nearest_pursuer_distance(sim.distances(), sim.active[:np_])
-        rew = step_rewards(self.config, uncaptured_before, newly, self._d_nearest, d_after)
-        self._d_nearest = d_after
+        rew, d_after = advance(sim, u[None], self._d_nearest[None])
+        rew, self._d_nearest = rew[0], d_after[0]
         truncated = sim.step_count >= self.config.max_cycles
         obs = self._observations()
         infos = self._infos()

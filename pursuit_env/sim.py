@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from ._validate import positive_int
 from .config import EnvConfig
 from .kernels import move_and_capture
 from .workspace import WALL_MARGIN, Workspace
@@ -95,11 +96,9 @@ class PursuitSim:
     """
 
     def __init__(self, config: EnvConfig, workspace: Workspace, batch: int = 1) -> None:
-        if not isinstance(batch, int | np.integer) or isinstance(batch, bool) or batch < 1:
-            raise ValueError(f"batch must be a positive integer, got {batch!r}")
         self.config = config
         self.workspace = workspace
-        self.batch = int(batch)
+        self.batch = positive_int("batch", batch)
         self.agent_ids = config.agent_ids
         self.n_pursuers = config.n_pursuers
         self.n_evaders = config.n_evaders

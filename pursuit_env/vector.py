@@ -49,12 +49,13 @@ from agents.controllers import normalise
 from agents.pursuers import DiffusionPursuer, WavePursuer, sink_radius
 
 from . import kernels
+from ._validate import positive_int
 from .config import EnvConfig
-from .env import agent_infos, build_workspace
+from .env import advance, agent_infos, build_workspace
 from .fields.base import FieldSample
 from .fields.stepping import TimeSteppedField
 from .observations import RayCaster, batch_observations, box, observation_size
-from .rewards import nearest_pursuer_distance, step_rewards
+from .rewards import nearest_pursuer_distance
 from .rollout import policy_rng
 from .sim import PursuitSim, SimView
 
@@ -197,15 +198,13 @@ class BatchedCopies:
     ) -> None:
         import agents
 
-        if not isinstance(num_envs, int | np.integer) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        B = positive_int("num_envs", num_envs)
         if threads is None:
             threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-        if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
-            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+        threads = positive_int("threads", threads)
         if cfg.get("render_mode") is not None:
             raise ValueError("the batched envs do not render; use SingleAgentEnv for pictures")
-        self.num_envs = B = int(num_envs)
+        self.num_envs = B
         self.threads = threads
         self.config = EnvConfig.from_kwargs(**cfg)
         if self.config.observe_field:
@@ -303,11 +302,7 @@ class BatchedCopies:
         u[:, self.li] = a
         u[~live] = 0.0
         kernels.limit_actions(u)
-        np_ = sim.n_pursuers
-        uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
-        newly = sim.step_batch(u, run)
-        d_after = nearest_pursuer_distance(sim.batch_distances(), sim.batch_active[:, :np_])
-        rew = step_rewards(self.config, uncaptured_before, newly, self._d_nearest, d_after)
+        rew, d_after = advance(sim, u, self._d_nearest, run)
         self._d_nearest[run] = d_after[run]
         truncated = run & (sim.batch_step_count >= self.config.max_cycles)
         terminated = run & ~sim.batch_active[:, self.li]

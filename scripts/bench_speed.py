@@ -86,9 +86,8 @@ def ours_steps_per_second(steps: int, warmup: int = 200) -> tuple[float, dict[st
 def peer_steps_per_second(make: Callable[[], object], steps: int) -> float:
     env = make()
     env.reset(seed=0)
-    rng_seed = 0
     for a in env.possible_agents:
-        env.action_space(a).seed(rng_seed)
+        env.action_space(a).seed(0)
     done = 0
     t0 = time.perf_counter()
     while done < steps:

@@ -24,7 +24,7 @@ from abc import abstractmethod
 import numba
 import numpy as np
 
-from .._validate import positive
+from .._validate import positive, positive_int
 from ..workspace import Workspace
 from .base import PotentialField, _combine, _stencil
 from .harmonic import KAPPA, HarmonicField
@@ -196,11 +196,9 @@ class TimeSteppedField(PotentialField):
         ``threads`` > 1 steps the copies in that many threads (the kernel releases the
         GIL); each copy is computed alone, so the result does not depend on it.
         """
-        for name, v in (("batch", batch), ("threads", threads)):
-            if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        self._alloc(int(batch))
-        self._threads = min(int(threads), int(batch))
+        batch, threads = positive_int("batch", batch), positive_int("threads", threads)
+        self._alloc(batch)
+        self._threads = min(threads, batch)
         self._pool = None
 
     def start_copy(self, e: int, targets: np.ndarray, start: np.ndarray | None = None) -> None:
