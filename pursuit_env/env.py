@@ -40,44 +40,70 @@ def build_workspace(cfg: EnvConfig) -> Workspace:
 
 def advance(
     sim: PursuitSim, actions: np.ndarray, d_nearest: np.ndarray, run: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Step the copies of ``sim`` with ``run`` (default all) by valid ``actions`` ``(B, N, 2)``;
-    return every agent's reward ``(B, N)`` and each evader's new distance to its nearest
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Step the copies of ``sim`` with ``run`` (default all) by valid ``actions`` ``(B, N, 2)``.
+
+    Returns every agent's reward ``(B, N)``, each evader's new distance to its nearest
     active pursuer ``(B, n_evaders)`` (``d_nearest`` is the one before the step, for the
-    distance shaping). Shared by the single and the batched env."""
+    distance shaping) and the :func:`summaries` after the step (for :func:`agent_infos`).
+    Shared by the single and the batched env.
+    """
     np_ = sim.n_pursuers
     uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
     newly = sim.step_batch(actions, run)
-    d_after = nearest_pursuer_distance(sim.batch_distances(), sim.batch_active[:, :np_])
-    return step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after), d_after
+    after = summaries(sim)
+    # an evader's nearest opponent is its nearest active pursuer: the same distances as
+    # nearest_pursuer_distance(sim.batch_distances(), ...), bit for bit
+    d_after = after[0][:, np_:]
+    return step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after), d_after, after
 
 
-def agent_infos(sim: PursuitSim, envs: Sequence[int] | None = None) -> list[list[dict[str, Any]]]:
-    """The info dicts (see the env's Infos) of every agent in copies ``envs`` of ``sim``
-    (default: all), ``[copy][agent]``; shared by the single and the batched env."""
-    envs = np.arange(sim.batch) if envs is None else np.asarray(envs, dtype=np.intp)
-    pos = sim.batch_positions[envs]
+def summaries(sim: PursuitSim) -> tuple[np.ndarray, np.ndarray]:
+    """Per copy and agent ``(B, N)``: the distance to the nearest active opponent (inf if
+    none) and whether no active opponent shares the agent's free component."""
+    pos = sim.batch_positions
     ws = sim.workspace
     nearest = np.empty(pos.shape[:2])
     no_path = np.empty(pos.shape[:2], dtype=bool)
     kernels.agent_summaries(
-        pos, sim.batch_active[envs], sim.n_pursuers, ws.occupancy, ws.components,
+        pos, sim.batch_active, sim.n_pursuers, ws.occupancy, ws.components,
         ws.cell_size, ws.width, ws.height, nearest, no_path,
     )  # fmt: skip
-    captured = sim.batch_captured[envs]
+    return nearest, no_path
+
+
+def agent_infos(
+    sim: PursuitSim,
+    envs: Sequence[int] | None = None,
+    after: tuple[np.ndarray, np.ndarray] | None = None,
+) -> list[list[dict[str, Any]]]:
+    """The info dicts (see the env's Infos) of every agent in copies ``envs`` of ``sim``
+    (default: all), ``[copy][agent]``; shared by the single and the batched env.
+
+    ``after`` is the :func:`summaries` of the current state when the caller has them
+    (from :func:`advance`), else they are computed.
+    """
+    nearest, no_path = summaries(sim) if after is None else after
     np_ = sim.n_pursuers
-    return [
-        [
-            {
-                "position": pos[k, i].copy(),
-                "captured": bool(captured[k, i - np_]) if i >= np_ else False,
-                "distance_to_nearest_opponent": float(nearest[k, i]),
-                "no_path": bool(no_path[k, i]),
-            }
-            for i in range(pos.shape[1])
-        ]
-        for k in range(len(envs))
-    ]
+    n = len(sim.agent_ids)
+    out = []
+    for k in range(sim.batch) if envs is None else envs:
+        pos = sim.batch_positions[k]
+        captured = [False] * np_ + sim.batch_captured[k].tolist()
+        near = nearest[k].tolist()
+        blocked = no_path[k].tolist()
+        out.append(
+            [
+                {
+                    "position": pos[i].copy(),
+                    "captured": captured[i],
+                    "distance_to_nearest_opponent": near[i],
+                    "no_path": blocked[i],
+                }
+                for i in range(n)
+            ]
+        )
+    return out
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -143,6 +169,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self.sim = PursuitSim(self.config, self.workspace)
         self.possible_agents = list(self.config.agent_ids)
         self.agents: list[str] = []
+        self._row = {a: i for i, a in enumerate(self.possible_agents)}
         n = len(self.possible_agents)
         self._obs_space = box(observation_size(n, self.config.n_rays, self.config.observe_field))
         self._act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -152,6 +179,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._v_ref = float(max(self.config.speeds))
         self._horizon = self.config.max_cycles * self.config.dt
         self._rng: np.random.Generator | None = None
+        self._view: SimView | None = None
         self._renderer = None
         self._window = None
         self._render_field = None
@@ -185,6 +213,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 stacklevel=2,
             )
         self.sim.reset(self.sim.sample_starts(self._rng, starts))
+        self._view = None
         self.agents = list(self.possible_agents)
         self._d_nearest = nearest_pursuer_distance(
             self.sim.distances(), self.sim.active[: self.sim.n_pursuers]
@@ -195,10 +224,38 @@ class PursuitEvasionEnv(ParallelEnv):
             if self._renderer is None:
                 self._renderer = FrameRenderer(self.workspace)
             self._renderer.reset()
-            self._renderer.record(self.sim.view())
-        return self._observations(), self._infos()
+            self._renderer.record(self.view())
+        obs = self._observations()
+        infos = agent_infos(self.sim, (0,))[0]
+        return dict(zip(self.possible_agents, obs, strict=True)), dict(
+            zip(self.possible_agents, infos, strict=True)
+        )
 
     def _validate_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """The ``(N, 2)`` float64 actions of a step, scaled onto the unit disc (0 for agents
+        that left); raises ValueError on bad input (see :meth:`_checked_actions`).
+
+        The common case, a dict of finite float ``(2,)`` arrays for every live agent, keyed
+        by known agents, takes a fast path; anything else (or any doubt) goes through every
+        check in order, so the errors are the same either way.
+        """
+        if isinstance(actions, dict):
+            row = self._row
+            for k in actions:
+                if k not in row:
+                    return self._checked_actions(actions)
+            out = np.zeros((len(row), 2))
+            for a in self.agents:
+                u = actions.get(a)
+                if type(u) is not np.ndarray or u.dtype.char not in "efd" or u.shape != (2,):
+                    return self._checked_actions(actions)
+                out[row[a]] = u
+            if kernels.limit_actions(out[None]):
+                return out
+        return self._checked_actions(actions)
+
+    def _checked_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """Every check of :meth:`_validate_actions`, in order, with its message."""
         if not isinstance(actions, Mapping):
             raise ValueError(
                 f"actions must be a dict agent -> action, got {type(actions).__name__}"
@@ -238,40 +295,49 @@ class PursuitEvasionEnv(ParallelEnv):
             raise RuntimeError("step() called with no live agents: call reset() first")
         u = self._validate_actions(actions)
         sim = self.sim
-        rew, d_after = advance(sim, u[None], self._d_nearest[None])
-        rew, self._d_nearest = rew[0], d_after[0]
+        self._view = None
+        rew, d_after, after = advance(sim, u[None], self._d_nearest[None])
+        self._d_nearest = d_after[0]
         truncated = sim.step_count >= self.config.max_cycles
         obs = self._observations()
-        infos = self._infos()
+        infos = agent_infos(sim, (0,), after)[0]
         live = self.agents
-        rewards = {a: float(rew[self.possible_agents.index(a)]) for a in live}
-        terminations = {a: not bool(sim.active[self.possible_agents.index(a)]) for a in live}
-        truncations = {a: truncated for a in live}
-        self.agents = [a for a in live if not (terminations[a] or truncations[a])]
+        row = self._row
+        rew, active = rew[0].tolist(), sim.active.tolist()
+        rewards, terminations, truncations, live_obs, live_infos = {}, {}, {}, {}, {}
+        for a in live:
+            i = row[a]
+            rewards[a] = rew[i]
+            terminations[a] = not active[i]
+            truncations[a] = truncated
+            live_obs[a] = obs[i]
+            live_infos[a] = infos[i]
+        self.agents = [a for a in live if not (terminations[a] or truncated)]
         if self._renderer is not None:
-            self._renderer.record(sim.view())
+            self._renderer.record(self.view())
         if self.render_mode == "human":
             self.render()
-        return (
-            {a: obs[a] for a in live},
-            rewards,
-            terminations,
-            truncations,
-            {a: infos[a] for a in live},
-        )
+        return live_obs, rewards, terminations, truncations, live_infos
 
-    def _observations(self) -> dict[str, np.ndarray]:
-        o = observations(self.sim, self._rays, self._v_ref, self._horizon, self._field_features)
-        return {a: o[i] for i, a in enumerate(self.possible_agents)}
-
-    def _infos(self) -> dict[str, dict[str, Any]]:
-        return dict(zip(self.possible_agents, agent_infos(self.sim, [0])[0], strict=True))
+    def _observations(self) -> np.ndarray:
+        """Every agent's observation, ``(N, obs)`` float32, rows in ``possible_agents`` order."""
+        return observations(self.sim, self._rays, self._v_ref, self._horizon, self._field_features)
 
     # ---------------------------------------------------------------- views
 
     def view(self) -> SimView:
-        """Read-only snapshot of the true state (for scripted policies: full information)."""
-        return self.sim.view()
+        """Read-only snapshot of the true state (for scripted policies: full information).
+
+        Taken once per step (the state cannot change in between) and shared by every caller.
+        """
+        if self._view is None:
+            self._view = self.sim.view()
+        return self._view
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_view"] = None  # unpickled arrays lose their read-only flag: take a new one
+        return state
 
     def state(self) -> np.ndarray:
         return state(self.sim, self._v_ref, self._horizon)

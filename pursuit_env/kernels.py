@@ -208,7 +208,14 @@ def observe(pos, vel, active, time_left, n_pursuers, width, height, v_ref, rays,
 def limit_actions(u):
     """Finite actions ``(B, N, 2)`` scaled onto the unit disc where their norm exceeds 1, in
     place: a row with a component beyond 1 is first divided by it (``hypot`` of huge finite
-    values would overflow), then a row of norm above 1 by its norm."""
+    values would overflow), then a row of norm above 1 by its norm.
+
+    Returns False, with ``u`` left unchanged, when some entry is not finite (the caller
+    then says which); True otherwise."""
+    for b in range(u.shape[0]):
+        for i in range(u.shape[1]):
+            if not (math.isfinite(u[b, i, 0]) and math.isfinite(u[b, i, 1])):
+                return False
     for b in range(u.shape[0]):
         for i in range(u.shape[1]):
             big = max(abs(u[b, i, 0]), abs(u[b, i, 1]))
@@ -219,6 +226,7 @@ def limit_actions(u):
             if norm > 1.0:
                 u[b, i, 0] /= norm
                 u[b, i, 1] /= norm
+    return True
 
 
 @numba.njit(**_JIT)

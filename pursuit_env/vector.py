@@ -302,13 +302,13 @@ class BatchedCopies:
         u[:, self.li] = a
         u[~live] = 0.0
         kernels.limit_actions(u)
-        rew, d_after = advance(sim, u, self._d_nearest, run)
+        rew, d_after, after = advance(sim, u, self._d_nearest, run)
         self._d_nearest[run] = d_after[run]
         truncated = run & (sim.batch_step_count >= self.config.max_cycles)
         terminated = run & ~sim.batch_active[:, self.li]
         self._gone[run] |= ~sim.batch_active[run] | truncated[run, None]
         rewards = np.where(run, rew[:, self.li], 0.0)
-        infos = [row[self.li] for row in agent_infos(sim)]
+        infos = [row[self.li] for row in agent_infos(sim, after=after)]
         return rewards, terminated, truncated, infos
 
 
