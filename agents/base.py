@@ -10,6 +10,7 @@ potential fields, which they advance by the env's ``dt``.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -70,8 +71,9 @@ class Policy(ABC):
         view = self.env.view()
         if self._cached is None or view.step_count != self._cached_step:
             a = np.asarray(self._act(view, observation), dtype=float).reshape(2)
-            n = float(np.hypot(a[0], a[1]))
-            if not np.isfinite(n):
+            x, y = a.tolist()
+            n = float(np.hypot(x, y))  # np.hypot, not math.hypot: they round differently
+            if not math.isfinite(n):
                 raise FloatingPointError(f"{type(self).__name__} produced a non-finite action {a}")
             if n > 1.0:
                 a = a / n

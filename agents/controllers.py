@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pursuit_env.kernels import unit_vectors
+
 __all__ = [
     "beta",
     "check_eta_parameters",
@@ -90,5 +92,9 @@ def lead_descent(grad_v: np.ndarray, grad_dv_dt: np.ndarray, lead_time: float) -
 def normalise(g: np.ndarray) -> np.ndarray:
     """Eq. 39-40: ``g / |g|``; zero where ``|g|`` vanishes (no direction to follow)."""
     g = np.asarray(g, dtype=float)
+    if g.shape[-1:] == (2,):  # one compiled loop; the same hypot and division
+        out = np.empty(g.shape)
+        unit_vectors(np.ascontiguousarray(g).reshape(-1, 2), NORM_GUARD, out.reshape(-1, 2))
+        return out
     n = np.hypot(g[..., 0], g[..., 1])[..., None]  # no underflow for far-field gradients
     return np.divide(g, n, out=np.zeros_like(g), where=n > NORM_GUARD)

@@ -15,6 +15,7 @@ import numpy as np
 
 __all__ = [
     "agent_summaries",
+    "all_free",
     "cast_rays",
     "clip_moves",
     "closest_approach",
@@ -22,6 +23,8 @@ __all__ = [
     "limit_actions",
     "move_and_capture",
     "observe",
+    "reachable",
+    "unit_vectors",
 ]
 
 _JIT = {"cache": True, "nogil": True}
@@ -248,6 +251,37 @@ def components_of(p, occ, comps, h, width, height, out):
 
 
 @numba.njit(**_JIT)
+def all_free(p, occ, h, width, height):
+    """Whether every point of ``p`` ``(m, 2)`` lies in free space (inside the rectangle,
+    finite, in a free cell): ``components_of(...) > 0`` everywhere, without the labels."""
+    ny, nx = occ.shape
+    for r in range(p.shape[0]):
+        x, y = p[r, 0], p[r, 1]
+        if not (x >= 0.0 and x < width and y >= 0.0 and y < height):  # also NaN
+            return False
+        if occ[min(max(math.floor(y / h), 0), ny - 1), min(max(math.floor(x / h), 0), nx - 1)]:
+            return False
+    return True
+
+
+@numba.njit(**_JIT)
+def reachable(p, targets, start, occ, comps, h, width, height, out):
+    """Per point of ``p`` ``(m, 2)``: free, in the component of some point of ``targets``
+    ``(k, 2)`` and in that of every point of ``start`` ``(0 or 1, 2)``; written to ``out``."""
+    for r in range(p.shape[0]):
+        c = _component(p[r, 0], p[r, 1], occ, comps, h, width, height)
+        ok = False
+        if c > 0:
+            for t in range(targets.shape[0]):
+                if _component(targets[t, 0], targets[t, 1], occ, comps, h, width, height) == c:
+                    ok = True
+                    break
+            for t in range(start.shape[0]):
+                ok = ok and _component(start[t, 0], start[t, 1], occ, comps, h, width, height) == c
+        out[r] = ok
+
+
+@numba.njit(**_JIT)
 def agent_summaries(pos, active, n_pursuers, occ, comps, h, width, height, nearest, no_path):
     """Per copy and agent: distance to the nearest active opponent (inf if none) and
     whether no active opponent shares the agent's free component; ``(B, N)`` outputs."""
@@ -267,3 +301,17 @@ def agent_summaries(pos, active, n_pursuers, occ, comps, h, width, height, neare
                 path = path or cj == ci
             nearest[b, i] = best
             no_path[b, i] = not path
+
+
+@numba.njit(**_JIT)
+def unit_vectors(g, guard, out):
+    """``out = g / |g|`` row by row for ``g`` ``(m, 2)``, 0 where ``|g| <= guard`` (or NaN);
+    ``|g|`` is ``hypot``, as ``np.hypot`` computes it (the C library's, no underflow)."""
+    for r in range(g.shape[0]):
+        n = math.hypot(g[r, 0], g[r, 1])
+        if n > guard:
+            out[r, 0] = g[r, 0] / n
+            out[r, 1] = g[r, 1] / n
+        else:
+            out[r, 0] = 0.0
+            out[r, 1] = 0.0

@@ -71,10 +71,24 @@ class SimView:
         return self.index(agent_id) < self.n_pursuers
 
     def opponents(self, agent_id: str, active_only: bool = True) -> np.ndarray:
-        """Positions ``(k, 2)`` of the agent's opponents (the active ones by default)."""
-        rows = self.evader_rows if self.is_pursuer(agent_id) else self.pursuer_rows
-        pos = self.positions[rows]
-        return pos[self.active[rows]] if active_only else pos
+        """Positions ``(k, 2)`` of the agent's opponents (the active ones by default), read-only.
+
+        The snapshot cannot change, so each answer is computed once per view.
+        """
+        key = (agent_id, active_only)
+        cache = self.__dict__.get("_opponents")
+        if cache is None:
+            cache = {}
+            object.__setattr__(self, "_opponents", cache)  # a memo, not state
+        out = cache.get(key)
+        if out is None:
+            rows = self.evader_rows if self.is_pursuer(agent_id) else self.pursuer_rows
+            out = self.positions[rows]
+            if active_only:
+                out = out[self.active[rows]]
+                out.setflags(write=False)
+            cache[key] = out
+        return out
 
 
 class PursuitSim:

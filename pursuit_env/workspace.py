@@ -24,7 +24,7 @@ import numpy as np
 from scipy import ndimage
 
 from ._validate import positive
-from .kernels import clip_moves, components_of
+from .kernels import all_free, clip_moves, components_of
 
 __all__ = [
     "Circle",
@@ -419,6 +419,9 @@ class Workspace:
             outside the rectangle or inside clutter.
         """
         p = self._as_points(points)
+        flat = np.ascontiguousarray(p).reshape(-1, 2)
+        if all_free(flat, self.occupancy, self.cell_size, self.width, self.height):
+            return p
         ok = self.is_free(p)
         if not ok.all():
             bad = p.reshape(-1, 2)[~ok.reshape(-1)][0]

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .. import kernels
 from .._validate import positive
 from ..workspace import Workspace
 from .operators import Boundary, check_boundary, disc_weights
@@ -61,6 +62,22 @@ def _stencil(p, h, ny, nx):
                 sx = min(max(cx + _STENCIL[s][1], 0), nx - 1)
                 flat[r, 5 * c + s] = sy * nx + sx
     return flat, wgt
+
+
+_NO_POINT = np.zeros((0, 2))
+
+
+@numba.njit(cache=True, nogil=True)
+def _probe_combine(now, before, flat, occupancy, wgt, h, neumann, last_dt, C):
+    """:meth:`PotentialField.probe` from the stencil values now and before the last step:
+    ``V``, ``grad V``, and the differences over ``last_dt`` (zeros when it is 0)."""
+    u, gu = _combine(now, flat, occupancy, wgt, h, neumann)
+    if last_dt == 0.0:
+        du, dgu = np.zeros_like(u), np.zeros_like(gu)
+    else:
+        u0, gu0 = _combine(before, flat, occupancy, wgt, h, neumann)
+        du, dgu = (u - u0) / last_dt, (gu - gu0) / last_dt
+    return C - u, -gu, -du, -dgu
 
 
 @numba.njit(cache=True, nogil=True)
@@ -276,14 +293,17 @@ class PotentialField(ABC):
         ``value`` ``(n,)``, ``gradient`` ``(n, 2)``, the partial ``time_derivative``
         ``(n,)`` and its gradient ``(n, 2)`` over the last step (zeros before the first).
         """
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        u, gu = self._sample(p)
-        if self._last_dt == 0.0:
-            du, dgu = np.zeros_like(u), np.zeros_like(gu)
-        else:
-            u0, gu0 = self._sample(p, previous=True)
-            du, dgu = (u - u0) / self._last_dt, (gu - gu0) / self._last_dt
-        return FieldSample(self.C - u, -gu, -du, -dgu)
+        ws = self.workspace
+        p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        flat, wgt = _stencil(p, ws.cell_size, *ws.shape)  # the same cells at both times
+        cells = flat.ravel()
+        now = self._u_at(cells).reshape(flat.shape)
+        before = now if self._last_dt == 0.0 else self._u_at(cells, True).reshape(flat.shape)
+        parts = _probe_combine(
+            now, before, flat, ws.occupancy.ravel(), wgt, ws.cell_size,
+            self.boundary == "neumann", self._last_dt, self.C,
+        )  # fmt: skip
+        return FieldSample(*parts)
 
     def reachable(self, points: np.ndarray) -> np.ndarray:
         """True where a point lies in the free component of a target (a path exists).
@@ -292,9 +312,11 @@ class PotentialField(ABC):
         For BVP-2 the pursuer's start must share the component too.
         """
         ws = self.workspace
-        comp = ws.component_of(points)
-        target_comps = ws.component_of(self.targets).ravel()
-        ok = (comp[..., None] == target_comps).any(axis=-1) & (comp > 0)
-        if self._start is not None:
-            ok &= comp == ws.component_of(self._start)
-        return ok
+        p = ws._as_points(points)
+        out = np.empty(p.shape[:-1], dtype=bool)
+        start = _NO_POINT if self._start is None else self._start.reshape(1, 2)
+        kernels.reachable(
+            np.ascontiguousarray(p).reshape(-1, 2), self.targets, start, ws.occupancy,
+            ws.components, ws.cell_size, ws.width, ws.height, out.reshape(-1),
+        )  # fmt: skip
+        return out
