@@ -24,6 +24,7 @@ __all__ = [
     "move_and_capture",
     "observe",
     "reachable",
+    "step_rewards",
     "unit_vectors",
 ]
 
@@ -315,3 +316,32 @@ def unit_vectors(g, guard, out):
         else:
             out[r, 0] = 0.0
             out[r, 1] = 0.0
+
+
+#: Up to this many evaders numpy sums a row in order from 0.0, as :func:`step_rewards` does.
+SEQUENTIAL_SUM = 7
+
+
+@numba.njit(**_JIT)
+def step_rewards(unc, newly, d_before, d_after, alive_dt, penalty, shaping, n_pursuers, out):
+    """The rewards of :func:`pursuit_env.rewards.step_rewards`, operation for operation,
+    for ``(B, n_evaders)`` inputs with ``n_evaders <= SEQUENTIAL_SUM``; ``out`` ``(B, N)``.
+
+    The pursuers' share sums the evaders' rewards in order starting from 0.0, which is what
+    numpy's pairwise summation does for fewer than 8 terms (bit for bit).
+    """
+    B, n_e = unc.shape
+    for b in range(B):
+        total = 0.0
+        for e in range(n_e):
+            r = (alive_dt if unc[b, e] else 0.0) - penalty * (1.0 if newly[b, e] else 0.0)
+            if shaping != 0.0:
+                change = 0.0
+                if math.isfinite(d_before[b, e]) and math.isfinite(d_after[b, e]):
+                    change = d_after[b, e] - d_before[b, e]
+                r = r + shaping * change * (1.0 if unc[b, e] else 0.0)
+            out[b, n_pursuers + e] = r
+            total += r
+        share = -total / n_pursuers
+        for p in range(n_pursuers):
+            out[b, p] = share

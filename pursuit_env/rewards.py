@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
 from .config import EnvConfig
 
 __all__ = ["nearest_pursuer_distance", "step_rewards"]
@@ -37,6 +38,18 @@ def step_rewards(
 
     Inputs are ``(..., n_evaders)``; leading axes are envs of a batch, each computed alone.
     """
+    if (
+        uncaptured_before.ndim == 2
+        and uncaptured_before.shape[1] <= kernels.SEQUENTIAL_SUM
+        and newly_captured.dtype == bool
+    ):  # the env's case: one compiled loop, the same operations
+        out = np.empty((uncaptured_before.shape[0], cfg.n_pursuers + uncaptured_before.shape[1]))
+        kernels.step_rewards(
+            uncaptured_before, newly_captured, np.asarray(d_before, dtype=float),
+            np.asarray(d_after, dtype=float), cfg.reward_alive * cfg.dt,
+            float(cfg.capture_penalty), float(cfg.distance_shaping), cfg.n_pursuers, out,
+        )  # fmt: skip
+        return out
     r_e = np.where(uncaptured_before, cfg.reward_alive * cfg.dt, 0.0)
     r_e = r_e - cfg.capture_penalty * newly_captured
     if cfg.distance_shaping:

@@ -1,0 +1,71 @@
+"""The compiled fast paths of the step equal the numpy expressions they replace, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.controllers import NORM_GUARD, normalise
+from pursuit_env.config import EnvConfig
+from pursuit_env.fields import HarmonicField
+from pursuit_env.maps import make_map
+from pursuit_env.rewards import step_rewards
+
+
+def _numpy_normalise(g: np.ndarray) -> np.ndarray:
+    n = np.hypot(g[..., 0], g[..., 1])[..., None]
+    return np.divide(g, n, out=np.zeros_like(g), where=n > NORM_GUARD)
+
+
+def test_normalise_equals_the_numpy_formula_bit_for_bit():
+    rng = np.random.default_rng(0)
+    g = rng.standard_normal((20_000, 2)) * np.exp(rng.uniform(-700, 700, (20_000, 2)))
+    g[:5] = [[0.0, 0.0], [np.nan, 1.0], [np.inf, 1.0], [np.inf, np.inf], [1e-310, 0.0]]
+    with np.errstate(invalid="ignore"):
+        want = _numpy_normalise(g)
+    np.testing.assert_array_equal(normalise(g), want)
+    assert normalise(g[7]).tobytes() == want[7].tobytes()
+    assert normalise(g.reshape(4, -1, 2)).tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("n_e", [1, 2, 3, 7, 8, 9])
+@pytest.mark.parametrize("shaping", [0.0, 0.5, 2.0])
+def test_step_rewards_kernel_equals_numpy(n_e, shaping):
+    cfg = EnvConfig.from_kwargs(
+        n_pursuers=3, n_evaders=n_e, distance_shaping=shaping, reward_alive=0.7
+    )
+    rng = np.random.default_rng(n_e)
+    B = 200
+    unc = rng.random((B, n_e)) < 0.7
+    newly = rng.random((B, n_e)) < 0.3
+    d0 = rng.uniform(0, 50, (B, n_e))
+    d1 = rng.uniform(0, 50, (B, n_e))
+    d0[rng.random((B, n_e)) < 0.1] = np.inf
+    d1[rng.random((B, n_e)) < 0.1] = np.inf
+    with np.errstate(invalid="ignore"):  # inf - inf, masked out
+        fast = step_rewards(cfg, unc, newly, d0, d1)
+        slow = step_rewards(cfg, unc[None], newly[None], d0[None], d1[None])[0]  # numpy path
+    assert fast.tobytes() == slow.tobytes()
+
+
+def test_reachable_equals_the_component_formula():
+    ws = make_map("cluttered", seed=0)
+    rng = np.random.default_rng(1)
+    f = HarmonicField(ws, target_radius=1.0).reset(ws.random_free_points(rng, 2))
+    pts = rng.uniform(-2, ws.width + 2, (3000, 2))
+    pts[:3] = [[np.nan, 3.0], [np.inf, 5.0], f.targets[0]]
+    comp = ws.component_of(pts)
+    want = (comp[:, None] == ws.component_of(f.targets)).any(axis=1) & (comp > 0)
+    np.testing.assert_array_equal(f.reachable(pts), want)
+    assert f.reachable(pts.reshape(3, 1000, 2)).shape == (3, 1000)
+
+
+def test_check_points_fast_path_keeps_the_errors():
+    ws = make_map("cluttered", seed=0)
+    free = ws.random_free_points(np.random.default_rng(0), 50)
+    assert ws.check_points("p", free) is not None
+    wall = [0.5 * ws.cell_size, 3.0]
+    for bad, where in (([np.nan, 3.0], "not finite"), ([-1.0, 3.0], "outside"), (wall, "inside")):
+        pts = np.concatenate([free, [bad]])
+        with pytest.raises(ValueError, match=f"p .* is {where}"):
+            ws.check_points("p", pts)
