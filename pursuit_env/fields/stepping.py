@@ -23,6 +23,8 @@ from abc import abstractmethod
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from .._validate import positive, positive_int
 from ..workspace import Workspace
@@ -31,38 +33,66 @@ from .harmonic import KAPPA, HarmonicField
 from .operators import Boundary, disc_weights
 
 
+def _rows(d, nx, size):
+    """The degree over rows 1 .. ny-2: a slice of the grid array, or the uniform value."""
+
+
+@overload(_rows, jit_options={"cache": True})
+def _rows_impl(d, nx, size):
+    if isinstance(d, types.Array):
+        return lambda d, nx, size: d[nx : size - nx]
+    return lambda d, nx, size: d
+
+
+def _at(d, i):
+    """``d[i]``, or ``d`` itself for a uniform degree."""
+
+
+@overload(_at, inline="always", jit_options={"cache": True})
+def _at_impl(d, i):
+    if isinstance(d, types.Array):
+        return lambda d, i: d[i]
+    return lambda d, i: d
+
+
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def _stencil_pass(U, out, mk, dk, nx, a, b, c):
-    """``out = mask (a U + b out + c (-A U))`` over rows 1 .. ny-2 (``mk``, ``dk``: the mask
-    and the diagonal of ``A`` on those rows). Shifted slices, so the loop vectorises."""
+def _stencil_pass(U, out, d, nx, a, b, c):
+    """``out = a U + b out + c (-A U)`` over rows 1 .. ny-2, all cells (off the unknowns the
+    result is discarded). ``d``: the diagonal of ``A``, a grid array or, where it is the same
+    on every unknown (Dirichlet walls: 4), that number, which saves a stream. Shifted
+    slices, so the loop vectorises."""
     size = U.size
     uc, ue, uw = U[nx : size - nx], U[nx + 1 : size - nx + 1], U[nx - 1 : size - nx - 1]
     un, us, oc = U[2 * nx :], U[: size - 2 * nx], out[nx : size - nx]
+    dk = _rows(d, nx, size)
     for i in range(uc.size):
-        lap = ue[i] + uw[i] + un[i] + us[i] - dk[i] * uc[i]
-        oc[i] = mk[i] * (a * uc[i] + b * oc[i] + c * lap)
+        lap = ue[i] + uw[i] + un[i] + us[i] - _at(dk, i) * uc[i]
+        oc[i] = a * uc[i] + b * oc[i] + c * lap
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def explicit_substeps(U, U_old, mask, deg, nx, n, a, b, c, disc, w, C):
-    """``n`` substeps ``U+ = a U + b U- + c (-A U)`` on the unknowns (``mask`` 1.0, else
-    0.0), each followed by the disc rows' relaxation; returns the new ``(U, U-)``.
+def explicit_substeps(U, U_old, off, deg, d, nx, n, a, b, c, disc, w, C):
+    """``n`` substeps ``U+ = a U + b U- + c (-A U)`` on the unknowns, each followed by the
+    disc rows' relaxation; returns the new ``(U, U-)``.
 
-    ``U`` and ``U-`` are flat grid arrays, 0 off the unknowns (kept 0 by ``mask``); the
-    outer ring of the grid is blocked and never written.
+    ``U`` and ``U-`` are flat grid arrays, 0 off the unknowns; ``off`` lists the cells of
+    rows 1 .. ny-2 that are not unknowns (walls, a pinned start, cut-off components),
+    which every substep sets back to exactly 0 (cheaper than masking every cell). The
+    outer ring of the grid is blocked and never written. ``deg`` is the diagonal of ``A``
+    on the grid and ``d`` the same or its uniform value (see :func:`_stencil_pass`).
     Diffusion is ``a = 1, b = 0``; the damped leapfrog ``a = 2 / (1 + g)``,
     ``b = -(1 - g) / (1 + g)``. The only implementation of the stencil.
     """
     m = disc.size
     keep = np.empty(m)
     relaxed = np.empty(m)
-    size = U.size
-    mk, dk = mask[nx : size - nx], deg[nx : size - nx]
     for _ in range(n):
         for k in range(m):
             keep[k] = U[disc[k]]
-        _stencil_pass(U, U_old, mk, dk, nx, a, b, c)
+        _stencil_pass(U, U_old, d, nx, a, b, c)
         U, U_old = U_old, U
+        for k in range(off.size):
+            U[off[k]] = 0.0
         for k in range(m):
             U[disc[k]] = keep[k]
         for k in range(m):
@@ -76,7 +106,7 @@ def explicit_substeps(U, U_old, mask, deg, nx, n, a, b, c, disc, w, C):
 
 
 @numba.njit(cache=True, nogil=True)
-def batch_substeps(S, cur, P, run, mask, deg, nx, n, a, b, c, ptr, disc, w, C):
+def batch_substeps(S, cur, P, run, off, deg, d, nx, n, a, b, c, ptr, disc, w, C):
     """:func:`explicit_substeps` for every copy ``e`` of a batch with ``run[e]``, in
     parallel over copies (each computed alone, so the result does not depend on ``B``).
 
@@ -90,7 +120,7 @@ def batch_substeps(S, cur, P, run, mask, deg, nx, n, a, b, c, ptr, disc, w, C):
         k = cur[e]
         P[e, :] = S[e, k]
         explicit_substeps(
-            S[e, k], S[e, 1 - k], mask, deg, nx, n, a, b, c,
+            S[e, k], S[e, 1 - k], off, deg, d, nx, n, a, b, c,
             disc[ptr[e] : ptr[e + 1]], w[ptr[e] : ptr[e + 1]], C,
         )  # fmt: skip
         if n % 2 == 1:
@@ -105,6 +135,15 @@ def gather_levels(S, cur, P, flat, previous):
         for t in range(flat.shape[1]):
             out[e, t] = P[e, flat[e, t]] if previous else S[e, cur[e], flat[e, t]]
     return out
+
+
+def _stencil_terms(unknown: np.ndarray, deg: np.ndarray) -> tuple[np.ndarray, float | np.ndarray]:
+    """``off`` and ``d`` of :func:`explicit_substeps` for an operator's unknowns and degree."""
+    nx = unknown.shape[1]
+    off = np.flatnonzero(~unknown.ravel()[nx:-nx]) + nx
+    on = deg[unknown]
+    uniform = on.size and np.all(on == on[0])
+    return off.astype(np.int64), float(on[0]) if uniform else np.ascontiguousarray(deg.ravel())
 
 
 #: Most substeps one env step may take; beyond, the parameters are refused, not run.
@@ -252,7 +291,7 @@ class TimeSteppedField(PotentialField):
         op = self._harmonic.operator  # BVP-2: the operator of this start
         if getattr(self, "_unknown", None) is not op.unknown:
             self._unknown, self._deg = op.unknown, op.deg
-            self._mask = op.unknown.astype(float).ravel()
+            self._off, self._d = _stencil_terms(op.unknown, op.deg)
         u = self._harmonic.u.ravel()
         self._S[e, 0] = u
         self._S[e, 1] = u
@@ -281,20 +320,28 @@ class TimeSteppedField(PotentialField):
         self._last_dt = 0.0
 
     def _step(self, dt: float) -> None:
-        self._step_copies(dt, [self._sink(self._unknown)], np.ones(1, dtype=bool))
+        disc, w = self._sink(self._unknown)
+        self._advance(dt, np.array([0, disc.size], dtype=np.int64), disc, w, np.ones(1, dtype=bool))
 
     def _step_copies(
         self, dt: float, sinks: list[tuple[np.ndarray, np.ndarray]], run: np.ndarray
     ) -> None:
         """Advance the copies with ``run`` by ``dt``; ``sinks[e]`` = copy ``e``'s disc cells
         and weights (:func:`~pursuit_env.fields.operators.disc_weights`)."""
-        n = self.substeps_for(dt)
-        a, b, c = self._coefficients(dt / n)
         ptr = np.zeros(len(sinks) + 1, dtype=np.int64)
         ptr[1:] = np.cumsum([f.size for f, _ in sinks])
         disc = np.concatenate([f for f, _ in sinks]) if sinks else np.zeros(0, np.intp)
         w = np.concatenate([w for _, w in sinks]) if sinks else np.zeros(0)
-        args = (self._mask, self._deg.ravel(), self.workspace.shape[1], n, a, b, c)
+        self._advance(dt, ptr, disc, w, run)
+
+    def _advance(
+        self, dt: float, ptr: np.ndarray, disc: np.ndarray, w: np.ndarray, run: np.ndarray
+    ) -> None:
+        """The substeps of every copy with ``run``; copy ``e``'s disc is
+        ``disc[ptr[e]:ptr[e + 1]]`` with weights ``w[ptr[e]:ptr[e + 1]]``."""
+        n = self.substeps_for(dt)
+        a, b, c = self._coefficients(dt / n)
+        args = (self._off, self._deg.ravel(), self._d, self.workspace.shape[1], n, a, b, c)
         threads = getattr(self, "_threads", 1)
         if threads == 1:
             batch_substeps(self._S, self._cur, self._P, run, *args, ptr, disc, w, float(self.C))
@@ -303,7 +350,7 @@ class TimeSteppedField(PotentialField):
             from concurrent.futures import ThreadPoolExecutor
 
             self._pool = ThreadPoolExecutor(threads, thread_name_prefix="pursuit-field")
-        edges = np.linspace(0, len(sinks), threads + 1).astype(int)
+        edges = np.linspace(0, ptr.size - 1, threads + 1).astype(int)
         jobs = [
             self._pool.submit(
                 batch_substeps,

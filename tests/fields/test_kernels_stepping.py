@@ -7,7 +7,7 @@ import pytest
 from dense import minus_laplacian, unknown_cells
 
 from pursuit_env.fields.harmonic import KAPPA, build_operator
-from pursuit_env.fields.stepping import explicit_substeps
+from pursuit_env.fields.stepping import _stencil_terms, explicit_substeps
 from pursuit_env.workspace import Workspace
 
 # Two components; with the Neumann pin on the left one, the right one carries no unknowns.
@@ -67,11 +67,12 @@ def coefficients(kind: str):
     return 2.0 / (1.0 + g), -(1.0 - g) / (1.0 + g), c2 / (1.0 + g)
 
 
-def run(U, U_old, unknown, deg, nx, n, abc, disc, w, C):
+def run(U, U_old, unknown, deg, nx, n, abc, disc, w, C, uniform=True):
     a, b, c = abc
-    return explicit_substeps(
-        U, U_old, unknown.astype(float).ravel(), deg.ravel(), nx, n, a, b, c, disc, w, C
-    )
+    off, d = _stencil_terms(unknown, deg)
+    if not uniform:
+        d = np.ascontiguousarray(deg.ravel())
+    return explicit_substeps(U, U_old, off, deg.ravel(), d, nx, n, a, b, c, disc, w, C)
 
 
 @pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
@@ -88,7 +89,8 @@ def test_substeps_match_the_numpy_transcription(boundary, kind, n):
     np.testing.assert_allclose(got_old[flat], ref_old, rtol=0, atol=1e-13)
     assert np.abs(ref_u - U[flat]).max() > 1e-2  # the substeps really moved the state
     off = ~unknown.ravel()
-    assert np.all(got_u[off] == 0.0) and np.all(got_old[off] == 0.0)
+    for got in (got_u, got_old):  # exactly +0.0 off the unknowns
+        assert np.all(got[off] == 0.0) and not np.signbit(got[off]).any()
     if boundary == "neumann":  # the pinned start and the whole other component stay 0
         assert off.sum() == (~ws.free).sum() + 1 + 8  # pin, 4 x 2 right-hand cells
     # (U, U-) swap roles each substep: the new level is in U's buffer for even n
@@ -143,3 +145,24 @@ def test_full_weight_disc_cells_are_held_at_C():
             U.copy(), U_old.copy(), unknown, deg, ws.shape[1], n, (1.0, 0.0, 0.2), disc, w, 1.7
         )
         np.testing.assert_allclose(got[disc], 1.7, rtol=0, atol=1e-15)
+
+
+def test_stencil_terms_uniform_degree_only_with_dirichlet_walls():
+    for boundary, uniform in (("dirichlet", True), ("neumann", False)):
+        ws, unknown, deg, *_ = setup(boundary)
+        off, d = _stencil_terms(unknown, deg)
+        assert isinstance(d, float) == uniform
+        nx = ws.shape[1]
+        expected = [k for k in range(nx, unknown.size - nx) if not unknown.ravel()[k]]
+        assert off.tolist() == expected
+    assert d.shape == (unknown.size,)
+
+
+@pytest.mark.parametrize("kind", ["diffusion", "wave"])
+def test_uniform_degree_equals_the_degree_array_bit_for_bit(kind):
+    """With Dirichlet walls every unknown has degree 4: the scalar path is the array path."""
+    ws, unknown, deg, _, _, U, U_old, disc, w, _ = setup("dirichlet", seed=4)
+    nx, abc = ws.shape[1], coefficients(kind)
+    a_u, a_old = run(U.copy(), U_old.copy(), unknown, deg, nx, 4, abc, disc, w, 1.1)
+    b_u, b_old = run(U.copy(), U_old.copy(), unknown, deg, nx, 4, abc, disc, w, 1.1, uniform=False)
+    assert a_u.tobytes() == b_u.tobytes() and a_old.tobytes() == b_old.tobytes()
