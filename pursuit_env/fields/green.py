@@ -70,9 +70,13 @@ def _lookup(unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices
 
     Hits are stamped first, so no slot requested in this call is evicted; a missing
     vector takes a free slot while there is one, else the least recently used slot.
-    Returns ``(slots, filled, hits, misses)``.
+    Returns ``(slots, filled, hits, misses)``; ``hits = -1`` (and nothing changed) when an
+    unknown lies outside ``[0, n)``.
     """
     out = np.empty(unknowns.size, dtype=np.intp)
+    for t in range(unknowns.size):
+        if not 0 <= unknowns[t] < slot_of.size:
+            return out, filled, -1, 0
     hits = 0
     for t in range(unknowns.size):
         s = slot_of[unknowns[t]]
@@ -213,6 +217,55 @@ def dot_paths(idx, val, lens, slots, x):
     return out
 
 
+@numba.njit(**_JIT)
+def _lookup_capacitance(unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices,
+                        data, parent, rdiag, scratch, idx, val, lens, mark, w, kappa, C):  # fmt: skip
+    """:func:`_lookup` then :func:`capacitance_solve`, in one call.
+
+    Returns ``(y, x, filled, hits, misses)`` (``hits = -1``: an unknown out of range)."""
+    slots, filled, hits, misses = _lookup(
+        unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices, data, parent,
+        rdiag, scratch, idx, val, lens,
+    )  # fmt: skip
+    if hits < 0:
+        return np.zeros(0), np.zeros(0), filled, hits, misses
+    y, x = capacitance_solve(idx, val, lens, slots, mark, w, kappa, C, rdiag.size)
+    return y, x, filled, hits, misses
+
+
+@numba.njit(**_JIT)
+def _read_cells(cells, index, x, slot_of, owner, stamp, clock, filled, pos, indptr, indices,
+                data, parent, rdiag, scratch, idx, val, lens):  # fmt: skip
+    """``U`` at grid cells ``cells``: 0 where ``index[cell] < 0`` (not an unknown), else
+    :func:`dot_paths` of the unknown's vector with ``x`` (looked up as :func:`_lookup`
+    does, over the unknowns in the order of ``cells``). Returns ``(U, filled, hits, misses)``."""
+    out = np.zeros(cells.size)
+    m = 0
+    for t in range(cells.size):
+        if index[cells[t]] >= 0:
+            m += 1
+    unknowns = np.empty(m, dtype=np.intp)
+    m = 0
+    for t in range(cells.size):
+        j = index[cells[t]]
+        if j >= 0:
+            unknowns[m] = j
+            m += 1
+    slots, filled, hits, misses = _lookup(
+        unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices, data, parent,
+        rdiag, scratch, idx, val, lens,
+    )  # fmt: skip
+    if hits < 0:
+        return out, filled, hits, misses
+    vals = dot_paths(idx, val, lens, slots, x)
+    m = 0
+    for t in range(cells.size):
+        if index[cells[t]] >= 0:
+            out[t] = vals[m]
+            m += 1
+    return out, filled, hits, misses
+
+
 class LDLFactor:
     """``P A P^T = L D L^T`` of a symmetric positive definite sparse ``A``, with its
     elimination tree.
@@ -350,24 +403,40 @@ class GreenCache:
 
     def slots(self, unknowns: np.ndarray) -> np.ndarray:
         """Slots holding ``z_j`` for ``unknowns`` (computing the missing ones)."""
+        unknowns = self._check(unknowns)
+        f = self.factor
+        out, filled, hits, misses = _lookup(
+            unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1, self._filled,
+            f.pos, f.indptr, f.indices, f.data, f.parent, f.rdiag, f._scratch,
+            self.idx, self.val, self.lens,
+        )  # fmt: skip
+        self._count(unknowns, filled, hits, misses)
+        return out
+
+    def _check(self, unknowns: np.ndarray) -> np.ndarray:
+        """``unknowns`` as intp; ValueError if more than the cache holds (the range is
+        checked by the lookup kernel, see :meth:`_count`)."""
         unknowns = np.asarray(unknowns, dtype=np.intp)
-        if unknowns.size and not 0 <= unknowns.min() <= unknowns.max() < self.factor.n:
-            raise ValueError(f"unknowns must lie in [0, {self.factor.n}), got {unknowns}")
         if unknowns.size > self.capacity:
+            self._raise_range(unknowns)  # the range error first, whatever the size
             raise ValueError(
                 f"{unknowns.size} vectors requested at once but the cache holds "
                 f"{self.capacity}; raise max_bytes"
             )
+        return unknowns
+
+    def _raise_range(self, unknowns: np.ndarray) -> None:
+        if unknowns.size and not 0 <= unknowns.min() <= unknowns.max() < self.factor.n:
+            raise ValueError(f"unknowns must lie in [0, {self.factor.n}), got {unknowns}")
+
+    def _count(self, unknowns: np.ndarray, filled: int, hits: int, misses: int) -> None:
+        """Book a lookup kernel's outcome; ``hits < 0``: it refused ``unknowns`` unchanged."""
+        if hits < 0:
+            self._raise_range(unknowns)
         self._clock += 1
-        f = self.factor
-        out, self._filled, hits, misses = _lookup(
-            unknowns, self._slot_of, self._owner, self._stamp, self._clock, self._filled,
-            f.pos, f.indptr, f.indices, f.data, f.parent, f.rdiag, f._scratch,
-            self.idx, self.val, self.lens,
-        )  # fmt: skip
+        self._filled = filled
         self.hits += hits
         self.misses += misses
-        return out
 
     def gram(self, unknowns: np.ndarray) -> np.ndarray:
         """``G[S, S]`` for unknowns ``S`` (exactly symmetric)."""
@@ -377,10 +446,16 @@ class GreenCache:
         self, unknowns: np.ndarray, w: np.ndarray, kappa: float, C: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """``y`` of the capacitance system over ``unknowns`` (weights ``w``) and ``x``."""
-        return capacitance_solve(
-            self.idx, self.val, self.lens, self.slots(unknowns), self._mark,
-            np.asarray(w, float), float(kappa), float(C), self.factor.n,
+        unknowns = self._check(unknowns)
+        f = self.factor
+        y, x, filled, hits, misses = _lookup_capacitance(
+            unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1, self._filled,
+            f.pos, f.indptr, f.indices, f.data, f.parent, f.rdiag, f._scratch,
+            self.idx, self.val, self.lens, self._mark, np.asarray(w, float), float(kappa),
+            float(C),
         )  # fmt: skip
+        self._count(unknowns, filled, hits, misses)
+        return y, x
 
     def combine(self, unknowns: np.ndarray, y: np.ndarray) -> np.ndarray:
         """``x = sum_j y_j z_j`` over unknowns ``j``: ``G[:, S] y`` in the factor's space."""
@@ -391,3 +466,22 @@ class GreenCache:
     def read(self, unknowns: np.ndarray, x: np.ndarray) -> np.ndarray:
         """``(G[:, S] y)[unknowns]`` from :meth:`combine`'s ``x``: one sparse dot per cell."""
         return dot_paths(self.idx, self.val, self.lens, self.slots(unknowns), x)
+
+    def read_cells(self, cells: np.ndarray, index: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """:meth:`read` at grid cells: ``index[cells]`` are their unknowns (-1: none, read
+        as 0), looked up in the order of ``cells``; one compiled call."""
+        if np.size(cells) > self.capacity:  # may not fit in one lookup: the checked path
+            j = index[cells]
+            out = np.zeros(j.size)
+            out[j >= 0] = self.read(j[j >= 0], x)
+            return out
+        f = self.factor
+        out, filled, hits, misses = _read_cells(
+            np.asarray(cells, dtype=np.intp), index, x, self._slot_of, self._owner, self._stamp,
+            self._clock + 1, self._filled, f.pos, f.indptr, f.indices, f.data, f.parent,
+            f.rdiag, f._scratch, self.idx, self.val, self.lens,
+        )  # fmt: skip
+        if hits < 0:
+            raise ValueError(f"index maps cells to unknowns outside [0, {f.n})")
+        self._count(cells, filled, hits, misses)
+        return out

@@ -244,6 +244,8 @@ class HarmonicField(PotentialField):
     def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
         op = self.operator
         ids, _, x = self._prev if previous else self._state
+        if ids.size and np.size(flat) <= DENSE_READ_CELLS:  # a sampling stencil: one call
+            return op.cache.read_cells(flat, op.cells.index.ravel(), x)
         out = np.zeros(np.size(flat))
         idx = op.cells.index.ravel()[flat]
         ok = idx >= 0

@@ -332,6 +332,25 @@ def test_request_larger_than_capacity_raises_and_changes_nothing():
     assert c.hits == 8
 
 
+def test_unknowns_out_of_range_raise_and_change_nothing():
+    _, F, _, _, _ = problem("cluttered-dirichlet")
+    c = GreenCache(F, max_bytes=0, min_columns=8)
+    c.slots(np.arange(4))
+    before = (c.hits, c.misses, c._clock, c._filled, c._owner.copy())
+    for bad in (np.array([1, F.n]), np.array([-1, 2]), np.arange(F.n - 20, F.n + 1)):
+        with pytest.raises(ValueError, match="unknowns must lie in"):
+            c.slots(bad)
+        with pytest.raises(ValueError, match="unknowns must lie in"):
+            c.capacitance(bad, np.ones(bad.size), 4.0, 1.0)
+    index = np.array([0, -1, F.n])
+    with pytest.raises(ValueError, match="outside"):
+        c.read_cells(np.array([0, 1, 2]), index, np.zeros(F.n))
+    assert (c.hits, c.misses, c._clock, c._filled) == before[:4]
+    assert np.array_equal(c._owner, before[4])
+    got = c.read_cells(np.array([1, 0]), index, np.ones(F.n))
+    assert got[0] == 0.0 and got[1] == c.read(np.array([0]), np.ones(F.n))[0]
+
+
 def test_pickled_cache_gives_the_same_gram():
     _, F, _, _, Ainv = problem("rooms-screened-neumann")
     c = GreenCache(F, min_columns=8)
@@ -371,20 +390,20 @@ def test_sparse_and_dense_point_reads_agree(boundary, monkeypatch):
     start = s if boundary == "neumann" else None
     f = HarmonicField(ws, boundary=boundary, target_radius=1.5).reset(t0, start=start)
     f.step(0.1, t1)
-    calls = {"read": 0, "expand": 0}
-    counting(monkeypatch, f.operator.cache, "read", calls)
+    calls = {"read_cells": 0, "expand": 0}
+    counting(monkeypatch, f.operator.cache, "read_cells", calls)
     counting(monkeypatch, f.operator.cache.factor, "expand", calls)
     free = np.flatnonzero(ws.free)
     assert free.size > harmonic_mod.DENSE_READ_CELLS
     blocked = np.flatnonzero(ws.occupancy)[:5]
     for previous, target in ((False, t1), (True, t0)):
-        calls.update(read=0, expand=0)
+        calls.update(read_cells=0, expand=0)
         dense = f._u_at(free, previous=previous)  # more than DENSE_READ_CELLS: expand
-        assert calls == {"read": 0, "expand": 1}
+        assert calls == {"read_cells": 0, "expand": 1}
         sparse = np.concatenate(
             [f._u_at(chunk, previous=previous) for chunk in np.array_split(free, 8)]
         )
-        assert calls == {"read": 8, "expand": 1}
+        assert calls == {"read_cells": 8, "expand": 1}
         nz = dense != 0.0
         assert nz.sum() > harmonic_mod.DENSE_READ_CELLS
         np.testing.assert_allclose(sparse, dense, rtol=1e-13, atol=0)
@@ -395,5 +414,5 @@ def test_sparse_and_dense_point_reads_agree(boundary, monkeypatch):
         got = f._u_at(mixed, previous=previous)
         np.testing.assert_allclose(got, ref.ravel()[mixed], rtol=1e-9, atol=1e-12)
         assert np.all(got[3:8] == 0.0)
-        assert calls == {"read": 9, "expand": 1}
+        assert calls == {"read_cells": 9, "expand": 1}
     np.testing.assert_allclose(f.u.ravel()[free], f._u_at(free), rtol=1e-13, atol=0)
