@@ -34,14 +34,18 @@ _JIT = {"cache": True, "nogil": True, "boundscheck": False}
 
 
 @numba.njit(**_JIT)
-def _forward_paths(
-    indptr, indices, data, parent, rdiag, starts, dest, scratch, out_idx, out_val, out_len
-):
+def _forward_paths(runs, parent, rdiag, starts, dest, scratch, out_idx, out_val, out_len):
     """Sparse forward solves ``z = D^{-1/2} L^{-1} e_p`` for each ``p`` in ``starts``,
     written to rows ``dest`` of the output blocks.
 
-    ``L`` is strictly lower (CSC, sorted rows); ``scratch`` is all zeros on entry and exit.
+    Every non-zero of ``L[:, k]`` is an ancestor of ``k`` in the elimination tree, and an
+    ancestor's place on any root path is its depth, so the solve runs on ``scratch``, a
+    dense vector indexed by depth (all zeros on entry and exit). ``runs`` are the columns'
+    entries cut into chains of consecutive ancestors (:meth:`LDLFactor._runs`), each chain
+    one contiguous update. Each entry receives the same terms in the same order as in a
+    column-by-column scatter, so the result is that of the plain sparse solve, bit for bit.
     """
+    depth, runptr, run_lo, run_q, run_len, rev = runs
     for r in range(starts.size):
         p = starts[r]
         m = dest[r]
@@ -52,20 +56,24 @@ def _forward_paths(
             length += 1
             k = parent[k]
         out_len[m] = length
-        scratch[p] = 1.0
+        top = depth[p]
+        scratch[top] = 1.0
         for t in range(length):
             k = out_idx[m, t]
-            zk = scratch[k]
-            for q in range(indptr[k], indptr[k + 1]):
-                scratch[indices[q]] -= data[q] * zk
+            zk = scratch[top - t]
+            for c in range(runptr[k], runptr[k + 1]):
+                lo, q0, ln = run_lo[c], run_q[c], run_len[c]
+                z, d = scratch[lo : lo + ln], rev[q0 : q0 + ln]
+                for i in range(ln):
+                    z[i] -= d[i] * zk
             out_val[m, t] = zk * rdiag[k]
-        for t in range(length):  # restore the all-zero scratch: every row of L[:, k]
-            scratch[out_idx[m, t]] = 0.0  # is an ancestor of k, so it lies on the path
+        for t in range(top + 1):
+            scratch[t] = 0.0
 
 
 @numba.njit(**_JIT)
-def _lookup(unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices, data, parent,
-            rdiag, scratch, idx, val, lens):  # fmt: skip
+def _lookup(unknowns, slot_of, owner, stamp, clock, filled, pos, runs, parent, rdiag,
+            scratch, idx, val, lens):  # fmt: skip
     """Slots of ``unknowns`` in the LRU cache, solving the missing vectors in place.
 
     Hits are stamped first, so no slot requested in this call is evicted; a missing
@@ -99,7 +107,7 @@ def _lookup(unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices
             owner[s] = j
             slot_of[j] = s
             one[0], dest[0] = pos[j], s
-            _forward_paths(indptr, indices, data, parent, rdiag, one, dest, scratch, idx, val, lens)
+            _forward_paths(runs, parent, rdiag, one, dest, scratch, idx, val, lens)
             misses += 1
         stamp[s] = clock
         out[t] = s
@@ -218,14 +226,14 @@ def dot_paths(idx, val, lens, slots, x):
 
 
 @numba.njit(**_JIT)
-def _lookup_capacitance(unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices,
-                        data, parent, rdiag, scratch, idx, val, lens, mark, w, kappa, C):  # fmt: skip
+def _lookup_capacitance(unknowns, slot_of, owner, stamp, clock, filled, pos, runs, parent,
+                        rdiag, scratch, idx, val, lens, mark, w, kappa, C):  # fmt: skip
     """:func:`_lookup` then :func:`capacitance_solve`, in one call.
 
     Returns ``(y, x, filled, hits, misses)`` (``hits = -1``: an unknown out of range)."""
     slots, filled, hits, misses = _lookup(
-        unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices, data, parent,
-        rdiag, scratch, idx, val, lens,
+        unknowns, slot_of, owner, stamp, clock, filled, pos, runs, parent, rdiag, scratch,
+        idx, val, lens,
     )  # fmt: skip
     if hits < 0:
         return np.zeros(0), np.zeros(0), filled, hits, misses
@@ -234,8 +242,8 @@ def _lookup_capacitance(unknowns, slot_of, owner, stamp, clock, filled, pos, ind
 
 
 @numba.njit(**_JIT)
-def _read_cells(cells, index, x, slot_of, owner, stamp, clock, filled, pos, indptr, indices,
-                data, parent, rdiag, scratch, idx, val, lens):  # fmt: skip
+def _read_cells(cells, index, x, slot_of, owner, stamp, clock, filled, pos, runs, parent,
+                rdiag, scratch, idx, val, lens):  # fmt: skip
     """``U`` at grid cells ``cells``: 0 where ``index[cell] < 0`` (not an unknown), else
     :func:`dot_paths` of the unknown's vector with ``x`` (looked up as :func:`_lookup`
     does, over the unknowns in the order of ``cells``). Returns ``(U, filled, hits, misses)``."""
@@ -252,8 +260,8 @@ def _read_cells(cells, index, x, slot_of, owner, stamp, clock, filled, pos, indp
             unknowns[m] = j
             m += 1
     slots, filled, hits, misses = _lookup(
-        unknowns, slot_of, owner, stamp, clock, filled, pos, indptr, indices, data, parent,
-        rdiag, scratch, idx, val, lens,
+        unknowns, slot_of, owner, stamp, clock, filled, pos, runs, parent, rdiag, scratch,
+        idx, val, lens,
     )  # fmt: skip
     if hits < 0:
         return out, filled, hits, misses
@@ -317,7 +325,32 @@ class LDLFactor:
             if self.parent[k] >= 0:
                 depth[k] = depth[self.parent[k]] + 1
         self.height = int(depth.max()) + 1 if self.n else 0
-        self._scratch = np.zeros(self.n)
+        self.runs = self._runs(depth)
+        self._scratch = np.zeros(self.height)  # a root path, indexed by depth
+
+    def _runs(self, depth: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The entries of ``L`` cut into chains for :func:`_forward_paths`.
+
+        Rows are sorted, so going down a column the depth falls; a chain ends where it does
+        not fall by exactly one (the next entry is not the parent of the last). Returns
+        ``(depth, runptr, run_lo, run_q, run_len, rev)``: column ``k``'s chains are
+        ``runptr[k]:runptr[k + 1]``; chain ``c`` covers entries ``run_q[c]`` onwards,
+        ``run_len[c]`` of them, and depths ``run_lo[c]`` upwards; ``rev`` holds ``data``
+        reversed within each chain (lowest depth first).
+        """
+        indptr, nnz = self.indptr, self.data.size
+        row_depth = depth[self.indices]
+        cut = np.zeros(nnz, dtype=bool)
+        cut[1:] = np.diff(row_depth) != -1
+        cut[indptr[:-1][np.diff(indptr) > 0]] = True  # a column's first entry
+        run_q = np.flatnonzero(cut)
+        run_len = np.diff(np.append(run_q, nnz))
+        run_lo = row_depth[run_q + run_len - 1]
+        runptr = np.searchsorted(run_q, indptr)  # runs start at entries; columns too
+        first = np.repeat(run_q, run_len)
+        rev = self.data[2 * first + np.repeat(run_len, run_len) - 1 - np.arange(nnz)]
+        return (depth, runptr.astype(np.int64), run_lo, run_q.astype(np.int64),
+                run_len.astype(np.int64), rev)  # fmt: skip
 
     def __getstate__(self) -> dict:
         # Keep the matrix and factor again on load: the pickle stays small.
@@ -335,8 +368,8 @@ class LDLFactor:
         """Write ``z_j`` for each unknown ``j`` into rows ``dest`` of ``idx, val, lens``."""
         starts = self.pos[np.asarray(unknowns, dtype=np.intp)].astype(np.int64)
         _forward_paths(
-            self.indptr, self.indices, self.data, self.parent, self.rdiag,
-            starts, np.asarray(dest, dtype=np.int64), self._scratch, idx, val, lens,
+            self.runs, self.parent, self.rdiag, starts, np.asarray(dest, dtype=np.int64),
+            self._scratch, idx, val, lens,
         )  # fmt: skip
 
     def expand(self, x: np.ndarray) -> np.ndarray:
@@ -407,7 +440,7 @@ class GreenCache:
         f = self.factor
         out, filled, hits, misses = _lookup(
             unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1, self._filled,
-            f.pos, f.indptr, f.indices, f.data, f.parent, f.rdiag, f._scratch,
+            f.pos, f.runs, f.parent, f.rdiag, f._scratch,
             self.idx, self.val, self.lens,
         )  # fmt: skip
         self._count(unknowns, filled, hits, misses)
@@ -450,7 +483,7 @@ class GreenCache:
         f = self.factor
         y, x, filled, hits, misses = _lookup_capacitance(
             unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1, self._filled,
-            f.pos, f.indptr, f.indices, f.data, f.parent, f.rdiag, f._scratch,
+            f.pos, f.runs, f.parent, f.rdiag, f._scratch,
             self.idx, self.val, self.lens, self._mark, np.asarray(w, float), float(kappa),
             float(C),
         )  # fmt: skip
@@ -478,8 +511,8 @@ class GreenCache:
         f = self.factor
         out, filled, hits, misses = _read_cells(
             np.asarray(cells, dtype=np.intp), index, x, self._slot_of, self._owner, self._stamp,
-            self._clock + 1, self._filled, f.pos, f.indptr, f.indices, f.data, f.parent,
-            f.rdiag, f._scratch, self.idx, self.val, self.lens,
+            self._clock + 1, self._filled, f.pos, f.runs, f.parent, f.rdiag, f._scratch,
+            self.idx, self.val, self.lens,
         )  # fmt: skip
         if hits < 0:
             raise ValueError(f"index maps cells to unknowns outside [0, {f.n})")

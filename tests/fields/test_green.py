@@ -157,6 +157,42 @@ def test_forward_paths_equal_dense_solves(case):
         np.testing.assert_allclose(val[j, : lens[j]], ref, rtol=1e-13, atol=0)
 
 
+def scatter_solve(F: LDLFactor, p: int) -> np.ndarray:
+    """``D^{-1/2} L^{-1} e_p`` on p's root path by the plain column-by-column scatter."""
+    z = np.zeros(F.n)
+    z[p] = 1.0
+    path = root_path(F.parent, p)
+    for k in path:
+        for q in range(F.indptr[k], F.indptr[k + 1]):
+            z[F.indices[q]] -= F.data[q] * z[k]
+    return z[path] * F.rdiag[path]
+
+
+@pytest.mark.parametrize("name", ["cluttered-dirichlet", "split-pinned-neumann"])
+def test_forward_paths_are_the_plain_scatter_bit_for_bit(name):
+    """The chain-by-chain solve adds the same terms in the same order as the scatter."""
+    _, F, _, _, _ = problem(name)
+    idx, val, lens = all_paths(F)
+    for j in range(0, F.n, max(1, F.n // 40)):
+        assert val[j, : lens[j]].tobytes() == scatter_solve(F, int(F.pos[j])).tobytes()
+
+
+def test_chains_cover_every_entry_once():
+    _, F, _, _, _ = problem("maze-dirichlet")
+    depth, runptr, run_lo, run_q, run_len, rev = F.runs
+    assert runptr[0] == 0 and runptr[-1] == run_q.size
+    seen = np.zeros(F.data.size, dtype=int)
+    for k in range(F.n):
+        for c in range(runptr[k], runptr[k + 1]):
+            q = np.arange(run_q[c], run_q[c] + run_len[c])
+            assert np.all((F.indptr[k] <= q) & (q < F.indptr[k + 1]))  # inside column k
+            rows = F.indices[q]
+            np.testing.assert_array_equal(depth[rows], run_lo[c] + np.arange(run_len[c])[::-1])
+            np.testing.assert_array_equal(rev[q], F.data[q][::-1])
+            seen[q] += 1
+    assert np.all(seen == 1)
+
+
 def test_forward_paths_into_scattered_rows():
     """Rows ``dest`` may be any order; only those rows are written."""
     _, F, _, _, _ = problem("maze-dirichlet")
