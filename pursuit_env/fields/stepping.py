@@ -55,6 +55,13 @@ def _at_impl(d, i):
     return lambda d, i: d
 
 
+@numba.njit(cache=True, nogil=True, boundscheck=False, inline="always")
+def _point(uc, ue, uw, un, us, up, d, a, b, c):
+    """``a U + b U- + c (-A U)`` at one cell, from ``U`` there and at its four neighbours."""
+    lap = ue + uw + un + us - d * uc
+    return a * uc + b * up + c * lap
+
+
 @numba.njit(cache=True, nogil=True, boundscheck=False)
 def _stencil_pass(U, out, d, nx, a, b, c):
     """``out = a U + b out + c (-A U)`` over rows 1 .. ny-2, all cells (off the unknowns the
@@ -66,12 +73,25 @@ def _stencil_pass(U, out, d, nx, a, b, c):
     un, us, oc = U[2 * nx :], U[: size - 2 * nx], out[nx : size - nx]
     dk = _rows(d, nx, size)
     for i in range(uc.size):
-        lap = ue[i] + uw[i] + un[i] + us[i] - _at(dk, i) * uc[i]
-        oc[i] = a * uc[i] + b * oc[i] + c * lap
+        oc[i] = _point(uc[i], ue[i], uw[i], un[i], us[i], oc[i], _at(dk, i), a, b, c)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def explicit_substeps(U, U_old, off, deg, d, nx, n, a, b, c, disc, w, C):
+def _stencil_pass_into(U, prev, out, d, nx, a, b, c):
+    """:func:`_stencil_pass` with ``U-`` read from ``prev`` and the result written to a
+    third array ``out``. (One function with ``prev is out`` would not vectorise: the
+    compiler's overlap check sends aliased arrays down its scalar loop.)"""
+    size = U.size
+    uc, ue, uw = U[nx : size - nx], U[nx + 1 : size - nx + 1], U[nx - 1 : size - nx - 1]
+    un, us = U[2 * nx :], U[: size - 2 * nx]
+    pc, oc = prev[nx : size - nx], out[nx : size - nx]
+    dk = _rows(d, nx, size)
+    for i in range(uc.size):
+        oc[i] = _point(uc[i], ue[i], uw[i], un[i], us[i], pc[i], _at(dk, i), a, b, c)
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def explicit_substeps(U, U_old, spare, off, deg, d, nx, n, a, b, c, disc, w, C):
     """``n`` substeps ``U+ = a U + b U- + c (-A U)`` on the unknowns, each followed by the
     disc rows' relaxation; returns the new ``(U, U-)``.
 
@@ -82,15 +102,25 @@ def explicit_substeps(U, U_old, off, deg, d, nx, n, a, b, c, disc, w, C):
     on the grid and ``d`` the same or its uniform value (see :func:`_stencil_pass`).
     Diffusion is ``a = 1, b = 0``; the damped leapfrog ``a = 2 / (1 + g)``,
     ``b = -(1 - g) / (1 + g)``. The only implementation of the stencil.
+
+    Each substep writes the new level over ``U-``; with a non-empty ``spare`` the second
+    one writes into ``spare`` instead, so the input ``U`` survives the call untouched
+    (the field's "before the step" level, kept without a copy) and the levels go on
+    alternating between ``U-`` and ``spare`` (whose first and last rows, never written,
+    must be 0 like every level's).
     """
     m = disc.size
     keep = np.empty(m)
     relaxed = np.empty(m)
-    for _ in range(n):
+    for s in range(n):
         for k in range(m):
             keep[k] = U[disc[k]]
-        _stencil_pass(U, U_old, d, nx, a, b, c)
-        U, U_old = U_old, U
+        if s == 1 and spare.size:
+            _stencil_pass_into(U, U_old, spare, d, nx, a, b, c)
+            U, U_old = spare, U
+        else:
+            _stencil_pass(U, U_old, d, nx, a, b, c)
+            U, U_old = U_old, U
         for k in range(off.size):
             U[off[k]] = 0.0
         for k in range(m):
@@ -106,34 +136,42 @@ def explicit_substeps(U, U_old, off, deg, d, nx, n, a, b, c, disc, w, C):
 
 
 @numba.njit(cache=True, nogil=True)
-def batch_substeps(S, cur, P, run, off, deg, d, nx, n, a, b, c, ptr, disc, w, C):
-    """:func:`explicit_substeps` for every copy ``e`` of a batch with ``run[e]``, in
-    parallel over copies (each computed alone, so the result does not depend on ``B``).
+def batch_substeps(S, roles, run, off, deg, d, nx, n, a, b, c, ptr, disc, w, C):
+    """:func:`explicit_substeps` for every copy ``e`` of a batch with ``run[e]`` (each
+    computed alone, so the result does not depend on ``B``).
 
-    ``S`` ``(B, 2, n_cells)`` holds the two time levels of each copy, the current one in
-    row ``cur[e]`` (flipped when ``n`` is odd); ``P`` ``(B, n_cells)`` receives the level
-    before the step. Copy ``e``'s disc cells are ``disc[ptr[e]:ptr[e + 1]]``.
+    ``S`` ``(B, 3, n_cells)`` holds three grids per copy; ``roles[e]`` names which one holds
+    ``U``, which ``U-`` and which the level before the last step (``P``). A step keeps
+    ``U`` as the new ``P`` and rotates the levels through the other two grids, so no grid
+    is copied. Copy ``e``'s disc cells are ``disc[ptr[e]:ptr[e + 1]]``.
     """
     for e in range(S.shape[0]):
-        if not run[e]:
+        if not run[e] or n == 0:
             continue
-        k = cur[e]
-        P[e, :] = S[e, k]
+        u, um = roles[e, 0], roles[e, 1]
+        spare = 3 - u - um
         explicit_substeps(
-            S[e, k], S[e, 1 - k], off, deg, d, nx, n, a, b, c,
+            S[e, u], S[e, um], S[e, spare], off, deg, d, nx, n, a, b, c,
             disc[ptr[e] : ptr[e + 1]], w[ptr[e] : ptr[e + 1]], C,
         )  # fmt: skip
-        if n % 2 == 1:
-            cur[e] = 1 - k
+        if n == 1:
+            roles[e, 0], roles[e, 1] = um, u
+        elif n % 2 == 0:
+            roles[e, 0], roles[e, 1] = spare, um
+        else:
+            roles[e, 0], roles[e, 1] = um, spare
+        roles[e, 2] = u
 
 
 @numba.njit(cache=True, nogil=True)
-def gather_levels(S, cur, P, flat, previous):
+def gather_levels(S, roles, flat, previous):
     """``U`` of copy ``e`` at cells ``flat[e]`` (``(B, m)``), now or before the last step."""
     out = np.empty(flat.shape)
+    r = 2 if previous else 0
     for e in range(flat.shape[0]):
+        level = S[e, roles[e, r]]
         for t in range(flat.shape[1]):
-            out[e, t] = P[e, flat[e, t]] if previous else S[e, cur[e], flat[e, t]]
+            out[e, t] = level[flat[e, t]]
     return out
 
 
@@ -274,13 +312,12 @@ class TimeSteppedField(PotentialField):
 
     def _alloc(self, batch: int) -> None:
         n = self.workspace.occupancy.size
-        self._S = np.zeros((batch, 2, n))  # two time levels per copy: U and U-
-        self._cur = np.zeros(batch, dtype=np.int64)  # which level is U
-        self._P = np.zeros((batch, n))  # U before the last env step
+        self._S = np.zeros((batch, 3, n))  # three grids per copy (see batch_substeps)
+        self._roles = np.tile(np.arange(3, dtype=np.int64), (batch, 1))  # U, U-, before
 
     @property
     def _U(self) -> np.ndarray:
-        return self._S[0, self._cur[0]].reshape(self.workspace.shape)
+        return self._S[0, self._roles[0, 0]].reshape(self.workspace.shape)
 
     def _reset(self) -> None:
         self._start_copy(0, self.targets, self._start)
@@ -293,10 +330,8 @@ class TimeSteppedField(PotentialField):
             self._unknown, self._deg = op.unknown, op.deg
             self._off, self._d = _stencil_terms(op.unknown, op.deg)
         u = self._harmonic.u.ravel()
-        self._S[e, 0] = u
-        self._S[e, 1] = u
-        self._P[e] = u
-        self._cur[e] = 0
+        self._S[e, :] = u
+        self._roles[e] = (0, 1, 2)
 
     def set_state(self, u: np.ndarray) -> None:
         """Replace ``U = C - V`` on the grid by ``u``, at rest (``dU/dt = 0``).
@@ -316,7 +351,6 @@ class TimeSteppedField(PotentialField):
         if np.any(u[~self._unknown] != 0.0):
             raise ValueError("u must be 0 on blocked and pinned cells")
         self._S[0, :] = u.ravel()
-        self._P[0] = u.ravel()
         self._last_dt = 0.0
 
     def _step(self, dt: float) -> None:
@@ -344,7 +378,7 @@ class TimeSteppedField(PotentialField):
         args = (self._off, self._deg.ravel(), self._d, self.workspace.shape[1], n, a, b, c)
         threads = getattr(self, "_threads", 1)
         if threads == 1:
-            batch_substeps(self._S, self._cur, self._P, run, *args, ptr, disc, w, float(self.C))
+            batch_substeps(self._S, self._roles, run, *args, ptr, disc, w, float(self.C))
             return
         if self._pool is None:
             from concurrent.futures import ThreadPoolExecutor
@@ -355,8 +389,7 @@ class TimeSteppedField(PotentialField):
             self._pool.submit(
                 batch_substeps,
                 self._S[lo:hi],
-                self._cur[lo:hi],
-                self._P[lo:hi],
+                self._roles[lo:hi],
                 run[lo:hi],
                 *args,
                 ptr[lo : hi + 1] - ptr[lo],
@@ -385,7 +418,7 @@ class TimeSteppedField(PotentialField):
         return self._u_at_copies(np.asarray(flat).reshape(1, -1), previous)[0]
 
     def _u_at_copies(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
-        return gather_levels(self._S, self._cur, self._P, flat, previous)
+        return gather_levels(self._S, self._roles, flat, previous)
 
     def _u_grid(self) -> np.ndarray:
         return self._U.copy()

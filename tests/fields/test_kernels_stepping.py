@@ -7,7 +7,12 @@ import pytest
 from dense import minus_laplacian, unknown_cells
 
 from pursuit_env.fields.harmonic import KAPPA, build_operator
-from pursuit_env.fields.stepping import _stencil_terms, explicit_substeps
+from pursuit_env.fields.stepping import (
+    _stencil_terms,
+    batch_substeps,
+    explicit_substeps,
+    gather_levels,
+)
 from pursuit_env.workspace import Workspace
 
 # Two components; with the Neumann pin on the left one, the right one carries no unknowns.
@@ -67,12 +72,13 @@ def coefficients(kind: str):
     return 2.0 / (1.0 + g), -(1.0 - g) / (1.0 + g), c2 / (1.0 + g)
 
 
-def run(U, U_old, unknown, deg, nx, n, abc, disc, w, C, uniform=True):
+def run(U, U_old, unknown, deg, nx, n, abc, disc, w, C, uniform=True, spare=None):
     a, b, c = abc
     off, d = _stencil_terms(unknown, deg)
     if not uniform:
         d = np.ascontiguousarray(deg.ravel())
-    return explicit_substeps(U, U_old, off, deg.ravel(), d, nx, n, a, b, c, disc, w, C)
+    spare = np.zeros(0) if spare is None else spare
+    return explicit_substeps(U, U_old, spare, off, deg.ravel(), d, nx, n, a, b, c, disc, w, C)
 
 
 @pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
@@ -166,3 +172,50 @@ def test_uniform_degree_equals_the_degree_array_bit_for_bit(kind):
     a_u, a_old = run(U.copy(), U_old.copy(), unknown, deg, nx, 4, abc, disc, w, 1.1)
     b_u, b_old = run(U.copy(), U_old.copy(), unknown, deg, nx, 4, abc, disc, w, 1.1, uniform=False)
     assert a_u.tobytes() == b_u.tobytes() and a_old.tobytes() == b_old.tobytes()
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6])
+def test_a_spare_grid_keeps_the_input_level_and_changes_nothing_else(n):
+    ws, unknown, deg, _, _, U, U_old, disc, w, _ = setup("neumann", seed=5)
+    nx, abc = ws.shape[1], coefficients("wave")
+    ref_u, ref_old = run(U.copy(), U_old.copy(), unknown, deg, nx, n, abc, disc, w, 0.9)
+    U_in, U_old_in, spare = U.copy(), U_old.copy(), np.full(U.size, np.nan)
+    spare[:nx] = spare[-nx:] = 0.0  # the outer rows, never written; the rest is overwritten
+    got_u, got_old = run(U_in, U_old_in, unknown, deg, nx, n, abc, disc, w, 0.9, spare=spare)
+    assert got_u.tobytes() == ref_u.tobytes() and got_old.tobytes() == ref_old.tobytes()
+    np.testing.assert_array_equal(U_in, U)  # the input level survives
+    if n == 1:
+        assert np.shares_memory(got_u, U_old_in) and np.shares_memory(got_old, U_in)
+    else:  # the levels alternate between U- and the spare
+        first, second = (spare, U_old_in) if n % 2 == 0 else (U_old_in, spare)
+        assert np.shares_memory(got_u, first) and np.shares_memory(got_old, second)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6])
+def test_batch_rotates_three_grids_and_keeps_the_level_before_the_step(n):
+    """Two env steps of a batch of three copies (one idle) against explicit_substeps."""
+    ws, unknown, deg, _, flat, U, U_old, disc, w, _ = setup("dirichlet", seed=6)
+    nx, (a, b, c) = ws.shape[1], coefficients("wave")
+    off, d = _stencil_terms(unknown, deg)
+    S = np.zeros((3, 3, U.size))
+    S[:, 0], S[:, 1] = U, U_old
+    roles = np.tile(np.arange(3), (3, 1))
+    run_mask = np.array([True, False, True])
+    ptr = np.array([0, disc.size, disc.size, 2 * disc.size])
+    both, wb = np.concatenate([disc, disc]), np.concatenate([w, w])
+    ref_u, ref_old = U.copy(), U_old.copy()
+    for _ in range(2):
+        before = ref_u.copy()
+        ref_u, ref_old = run(ref_u, ref_old, unknown, deg, nx, n, (a, b, c), disc, w, 1.2)
+        batch_substeps(S, roles, run_mask, off, deg.ravel(), d, nx, n, a, b, c, ptr, both, wb, 1.2)
+        for e in (0, 2):
+            assert len(set(roles[e].tolist()[:2])) == 2
+            assert S[e, roles[e, 0]].tobytes() == ref_u.tobytes()
+            assert S[e, roles[e, 1]].tobytes() == ref_old.tobytes()
+            np.testing.assert_array_equal(S[e, roles[e, 2]], before)
+        np.testing.assert_array_equal(roles[1], [0, 1, 2])  # the idle copy is untouched
+        np.testing.assert_array_equal(S[1, 0], U)
+    cells = np.tile(flat[:4], (3, 1))
+    now, prev = gather_levels(S, roles, cells, False), gather_levels(S, roles, cells, True)
+    np.testing.assert_array_equal(now[0], ref_u[flat[:4]])
+    np.testing.assert_array_equal(prev[2], before[flat[:4]])
