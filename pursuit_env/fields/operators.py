@@ -183,3 +183,25 @@ def _disc_weights(centres, radius, h, eligible):
             out_w[n] = w
             n += 1
     return out_f[:n], out_w[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def batch_disc_weights(centres, counts, radius, h, eligible):
+    """:func:`disc_weights` for many copies in one call: copy ``e``'s discs are the next
+    ``counts[e]`` rows of ``centres``. Returns ``(ptr, flat, weight)``, copy ``e``'s cells
+    and weights at ``ptr[e]:ptr[e + 1]``, each copy's computed alone (as one call would)."""
+    B = counts.size
+    parts = []
+    ptr = np.zeros(B + 1, dtype=np.int64)
+    lo = 0
+    for e in range(B):
+        f, w = _disc_weights(centres[lo : lo + counts[e]], radius, h, eligible)
+        lo += counts[e]
+        parts.append((f, w))
+        ptr[e + 1] = ptr[e] + f.size
+    flat = np.empty(ptr[B], dtype=np.intp)
+    wts = np.empty(ptr[B])
+    for e in range(B):
+        flat[ptr[e] : ptr[e + 1]] = parts[e][0]
+        wts[ptr[e] : ptr[e + 1]] = parts[e][1]
+    return ptr, flat, wts

@@ -30,7 +30,7 @@ from .._validate import positive, positive_int
 from ..workspace import Workspace
 from .base import PotentialField, _combine, _stencil
 from .harmonic import KAPPA, HarmonicField
-from .operators import Boundary, disc_weights
+from .operators import Boundary, batch_disc_weights
 
 
 def _rows(d, nx, size):
@@ -286,14 +286,14 @@ class TimeSteppedField(PotentialField):
         """Advance copy ``e`` by ``dt`` with its targets ``targets[e]`` ``(k, 2)`` (free
         points, not checked again), or leave it as it is where ``targets[e]`` is None."""
         run = np.array([t is not None for t in targets], dtype=bool)
-        empty = (np.zeros(0, np.intp), np.zeros(0))
-        sinks = [
-            disc_weights(self.workspace, t, self.target_radius, self._unknown)
-            if t is not None
-            else empty
-            for t in targets
-        ]
-        self._step_copies(dt, sinks, run)
+        counts = np.array([0 if t is None else len(t) for t in targets], dtype=np.int64)
+        live = [t for t in targets if t is not None]
+        centres = np.concatenate(live).astype(float, copy=False) if live else np.zeros((0, 2))
+        ptr, disc, w = batch_disc_weights(
+            np.ascontiguousarray(centres), counts, float(self.target_radius),
+            self.workspace.cell_size, self._unknown,
+        )  # fmt: skip
+        self._advance(dt, ptr, disc, w, run)
 
     def sample_copies(
         self, points: np.ndarray, previous: bool = False
