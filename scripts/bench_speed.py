@@ -242,6 +242,18 @@ def bench_wave_step(repeat: int) -> float:
     return 1e6 * median_time(lambda: wave.step(0.1, p), repeat), wave.substeps_for(0.1)
 
 
+def bench_wave_copies(B: int, repeat: int) -> float:
+    """Microseconds per copy of one env step of a ``B``-copy wave field (kernel only)."""
+    ws = make_map("cluttered")
+    pts = ws.random_free_points(np.random.default_rng(0), B)
+    wave = WaveField(ws).reset(pts[0])
+    wave.make_copies(B)
+    for e in range(B):
+        wave.start_copy(e, pts[e][None])
+    targets = [pts[e][None] for e in range(B)]
+    return 1e6 * median_time(lambda: wave.step_copies(0.1, targets), repeat) / B
+
+
 # ------------------------------------------------------------------ 5. numba cost
 
 
@@ -289,22 +301,42 @@ def main(argv: list[str] | None = None) -> int:
 
     emit("# pursuit-env speed (medians; one run, so peers see the same machine load)\n")
     emit("## 1. The env: WavePursuer vs HarmonicEvader, cluttered 128^2, defaults\n")
-    ours, info = ours_steps_per_second(steps)
-    emit("| env | steps/s | ours / peer |")
-    emit("|---|---|---|")
-    emit(f"| pursuit_evasion_v0 (2 PDE fields per step, scripted) | {ours:,.0f} | 1.00 |")
     from pursuit_env import pursuit_evasion_v0
 
-    rand = peer_steps_per_second(pursuit_evasion_v0.parallel_env, steps)
-    emit(
-        f"| pursuit_evasion_v0, random actions (no planner, no field) | {rand:,.0f} | {ours / rand:.2f} |"
-    )
     found = peers()
-    for name, make in found.items():
-        sps = peer_steps_per_second(make, steps if "tag" in name else max(steps // 10, 50))
-        emit(f"| {name}, random actions | {sps:,.0f} | {ours / sps:.2f} |")
+    rounds = 1 if q else 3
+    emit(f"Medians of {rounds} rounds; each round runs every env once, in turn, so a change in "
+         "the machine's load falls on all of them.\n")  # fmt: skip
+    runs: dict[str, list[float]] = {}
+    info: dict[str, int] = {}
+    for _ in range(rounds):
+        sps, info = ours_steps_per_second(steps)
+        runs.setdefault("ours", []).append(sps)
+        runs.setdefault("random", []).append(
+            peer_steps_per_second(pursuit_evasion_v0.parallel_env, steps)
+        )
+        for name, make in found.items():
+            n = steps if "tag" in name else max(steps // 10, 50)
+            runs.setdefault(name, []).append(peer_steps_per_second(make, n))
+    med = {k: statistics.median(v) for k, v in runs.items()}
+    ours = med["ours"]
+
+    def spread(k: str) -> str:
+        return f"{min(runs[k]):,.0f}-{max(runs[k]):,.0f}"
+
+    emit("| env | steps/s | range | ours / env |")
+    emit("|---|---|---|---|")
+    emit(
+        f"| pursuit_evasion_v0 (2 PDE fields per step, scripted) | {ours:,.0f} | {spread('ours')} | 1.00 |"
+    )
+    emit(f"| pursuit_evasion_v0, random actions (no planner, no field) | {med['random']:,.0f} | "
+         f"{spread('random')} | {ours / med['random']:.2f} |")  # fmt: skip
+    for name in found:
+        emit(
+            f"| {name}, random actions | {med[name]:,.0f} | {spread(name)} | {ours / med[name]:.2f} |"
+        )
     if not found:
-        emit("| peers not installed: pip install -e '.[bench]' | | |")
+        emit("| peers not installed: pip install -e '.[bench]' | | | |")
 
     emit("\n## 2. Batched env (learner evader_0 vs WavePursuer), env steps/s\n")
     single = single_agent_steps_per_second(steps)
@@ -318,6 +350,12 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             sps = batched_steps_per_second(B, steps * (4 if B > 1 else 1), threads)
             emit(f"| BatchedPursuitEnv B={B} | {threads} | {sps:,.0f} | {sps / single:.1f}x |")
+    B = 8 if q else 64
+    per_copy = bench_wave_copies(B, 3 if q else 10)
+    emit(f"\nThe floor: the wave field alone (6 substeps of the 128^2 grid, compiled kernel, "
+         f"1 thread) takes {per_copy:.0f} us per copy per step at B={B}, against "
+         f"{1e6 / single:.0f} us for a whole SingleAgentEnv step: a batch cannot exceed "
+         f"{1e6 / single / per_copy:.1f}x per thread.")  # fmt: skip
 
     if not args.no_train:
         from stable_baselines3.common.vec_env import SubprocVecEnv
