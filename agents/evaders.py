@@ -21,6 +21,7 @@ import numpy as np
 
 from pursuit_env._validate import finite, non_negative, positive
 from pursuit_env.fields import HarmonicField
+from pursuit_env.kernels import min_hypot
 from pursuit_env.sim import SimView
 
 from .base import ScriptedPolicy
@@ -86,7 +87,7 @@ class HarmonicEvader(_PursuerFieldEvader):
     def _decide(self, view: SimView) -> np.ndarray:
         pos = view.positions[self.index]
         pursuers = view.opponents(self.agent_id)
-        if len(pursuers) == 0 or np.hypot(*(pursuers - pos).T).min() >= self.safe_distance:
+        if len(pursuers) == 0 or min_hypot(pursuers, pos) >= self.safe_distance:
             return np.zeros(2)
         field = self.pursuer_field(view)
         # eq. 40: descend the evader's potential, which here is P = C - V of the field

@@ -21,6 +21,7 @@ __all__ = [
     "closest_approach",
     "components_of",
     "limit_actions",
+    "min_hypot",
     "move_and_capture",
     "observe",
     "reachable",
@@ -108,9 +109,12 @@ def move_and_capture(
 
     ``pos`` ``(B, N, 2)`` is updated in place, ``vel`` and ``newly`` ``(B, n_evaders)`` are
     written; ``active``, ``captured``, ``capture_times`` are updated; ``step_count`` ``(B,)``
-    is the count *after* this step.
+    is incremented where ``run``.
     """
     B, N = pos.shape[0], pos.shape[1]
+    for b in range(B):
+        if run[b]:
+            step_count[b] += 1
     old = pos.copy()
     disp = np.zeros_like(pos)
     for b in range(B):
@@ -179,21 +183,27 @@ def cast_rays(pos, offsets, dist, ray_range, occ, h, width, height, out):
 
 
 @numba.njit(**_JIT)
-def observe(pos, vel, active, time_left, n_pursuers, width, height, v_ref, rays, out):
+def observe(pos, vel, active, step_count, dt, horizon, n_pursuers, width, height, v_ref,
+            offsets, dist, ray_range, occ, h, out):  # fmt: skip
     """Observations ``(B, N, 6 + 5 N + K)`` (see :mod:`~pursuit_env.observations`) from the
-    state and the ray ranges ``rays`` ``(B, N, K)``; float64, clipped to [-1, 1]."""
-    B, N, K = rays.shape
+    state, with the :func:`cast_rays` ranges along ``offsets`` ``(K, S, 2)``; clipped to
+    [-1, 1] in float64, then stored in ``out`` (float64, or float32: rounding after the
+    clip, as ``astype`` would, since -1 and 1 are exact in both)."""
+    B, N, K = pos.shape[0], pos.shape[1], offsets.shape[0]
+    rays = np.empty((B, N, K))
+    cast_rays(pos, offsets, dist, ray_range, occ, h, width, height, rays)
     diag = math.hypot(width, height)
+    o = np.empty(out.shape[2])
     for b in range(B):
+        time_left = max(0.0, 1.0 - (step_count[b] * dt) / horizon)
         for i in range(N):
-            o = out[b, i]
             o[:] = 0.0
             o[0] = 2 * pos[b, i, 0] / width - 1
             o[1] = 2 * pos[b, i, 1] / height - 1
             o[2] = vel[b, i, 0] / v_ref
             o[3] = vel[b, i, 1] / v_ref
             o[4] = 1.0 if i < n_pursuers else -1.0
-            o[5] = time_left[b]
+            o[5] = time_left
             for j in range(N):
                 if j == i or not active[b, j]:
                     continue
@@ -206,6 +216,8 @@ def observe(pos, vel, active, time_left, n_pursuers, width, height, v_ref, rays,
                 o[6 + 5 * N + k] = rays[b, i, k]
             for q in range(6 + 5 * N + K):
                 o[q] = min(max(o[q], -1.0), 1.0)
+            for q in range(o.size):
+                out[b, i, q] = o[q]
 
 
 @numba.njit(**_JIT)
@@ -345,3 +357,13 @@ def step_rewards(unc, newly, d_before, d_after, alive_dt, penalty, shaping, n_pu
         share = -total / n_pursuers
         for p in range(n_pursuers):
             out[b, p] = share
+
+
+@numba.njit(**_JIT)
+def min_hypot(points, p):
+    """``np.hypot(*(points - p).T).min()`` for ``points`` ``(k >= 1, 2)``: the C library's
+    ``hypot``, as numpy's (``math.hypot`` of CPython rounds differently)."""
+    best = math.inf
+    for r in range(points.shape[0]):
+        best = min(best, math.hypot(points[r, 0] - p[0], points[r, 1] - p[1]))
+    return best

@@ -129,25 +129,31 @@ def observations(
 ) -> np.ndarray:
     """Observations of every agent, ``(N, 6 + 5 N + K [+ 3])`` float32 (rows of inactive agents too)."""
     n = len(sim.agent_ids)
-    out = batch_observations(sim, rays, v_ref, horizon, extra=3 if field is not None else 0)[0]
+    extra = 3 if field is not None else 0
+    out = batch_observations(sim, rays, v_ref, horizon, extra=extra, dtype=np.float32)[0]
     if field is not None:
         out[:, 6 + 5 * n + rays.n_rays :] = np.clip(field(), -1.0, 1.0)
-    return out.astype(np.float32)
+    return out
 
 
 def batch_observations(
-    sim: PursuitSim, rays: RayCaster, v_ref: float, horizon: float, extra: int = 0
+    sim: PursuitSim,
+    rays: RayCaster,
+    v_ref: float,
+    horizon: float,
+    extra: int = 0,
+    dtype: type = np.float64,
 ) -> np.ndarray:
     """Observations of every agent of every copy of a batched sim, ``(B, N, 6 + 5 N + K +
-    extra)`` float64 in [-1, 1] (the ``extra`` trailing entries left 0)."""
+    extra)`` in [-1, 1] (the ``extra`` trailing entries left 0): float64, or float32 with
+    ``dtype=np.float32`` (the float64 values rounded, as ``astype`` does)."""
     n = len(sim.agent_ids)
-    pos = sim.batch_positions
-    out = np.empty((sim.batch, n, observation_size(n, rays.n_rays) + extra))
-    time_left = np.maximum(0.0, 1.0 - (sim.batch_step_count * sim.config.dt) / horizon)
+    out = np.empty((sim.batch, n, observation_size(n, rays.n_rays) + extra), dtype=dtype)
     ws = sim.workspace
     observe(
-        pos, sim.batch_velocities, sim.batch_active, time_left, sim.n_pursuers, ws.width,
-        ws.height, v_ref, rays.cast(pos), out,
+        sim.batch_positions, sim.batch_velocities, sim.batch_active, sim.batch_step_count,
+        sim.config.dt, horizon, sim.n_pursuers, ws.width, ws.height, v_ref, rays.offsets,
+        rays.dist, rays.ray_range, ws.occupancy, ws.cell_size, out,
     )  # fmt: skip
     return out
 

@@ -52,6 +52,9 @@ class SimView:
     active: np.ndarray
     captured: np.ndarray
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_opponents", {})  # a memo of opponents(), not state
+
     def index(self, agent_id: str) -> int:
         """Row of ``agent_id``."""
         try:
@@ -76,10 +79,7 @@ class SimView:
         The snapshot cannot change, so each answer is computed once per view.
         """
         key = (agent_id, active_only)
-        cache = self.__dict__.get("_opponents")
-        if cache is None:
-            cache = {}
-            object.__setattr__(self, "_opponents", cache)  # a memo, not state
+        cache = self._opponents
         out = cache.get(key)
         if out is None:
             rows = self.evader_rows if self.is_pursuer(agent_id) else self.pursuer_rows
@@ -125,6 +125,8 @@ class PursuitSim:
         self.batch_captured = np.zeros((B, self.n_evaders), dtype=bool)
         self.batch_capture_times = np.full((B, self.n_evaders), np.nan)
         self.batch_step_count = np.zeros(B, dtype=np.int64)
+        self._every = np.ones(B, dtype=bool)  # run: every copy
+        self._every.setflags(write=False)
         # free component with the most cells: where random starts go
         counts = np.bincount(workspace.components.ravel())
         counts[0] = 0
@@ -215,8 +217,7 @@ class PursuitSim:
         With ``run`` ``(B,)`` bool, only those copies step; the others keep their state.
         """
         cfg = self.config
-        run = np.ones(self.batch, dtype=bool) if run is None else np.asarray(run, dtype=bool)
-        self.batch_step_count += run
+        run = self._every if run is None else np.asarray(run, dtype=bool)
         vel = self.batch_velocities.copy()
         newly = np.empty((self.batch, self.n_evaders), dtype=bool)
         move_and_capture(

@@ -275,8 +275,8 @@ class BatchedCopies:
 
     def observe(self) -> np.ndarray:
         """Every agent's observation ``(B, N, obs)`` float32 (kept in :attr:`obs`)."""
-        self.obs = batch_observations(self.sim, self._rays, self._v_ref, self._horizon).astype(
-            np.float32
+        self.obs = batch_observations(
+            self.sim, self._rays, self._v_ref, self._horizon, dtype=np.float32
         )
         return self.obs
 

@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 
 from agents.controllers import NORM_GUARD, normalise
+from pursuit_env import pursuit_evasion_v0
 from pursuit_env.config import EnvConfig
 from pursuit_env.fields import HarmonicField
+from pursuit_env.kernels import min_hypot
 from pursuit_env.maps import make_map
+from pursuit_env.observations import batch_observations
 from pursuit_env.rewards import step_rewards
 
 
@@ -69,3 +72,29 @@ def test_check_points_fast_path_keeps_the_errors():
         pts = np.concatenate([free, [bad]])
         with pytest.raises(ValueError, match=f"p .* is {where}"):
             ws.check_points("p", pts)
+
+
+def test_min_hypot_equals_numpy():
+    rng = np.random.default_rng(3)
+    for k in (1, 2, 5):
+        pts = rng.standard_normal((k, 2)) * np.exp(rng.uniform(-30, 30, (k, 2)))
+        p = rng.standard_normal(2)
+        assert min_hypot(pts, p) == np.hypot(*(pts - p).T).min()
+
+
+@pytest.mark.parametrize("observe_field", [False, True])
+def test_float32_observations_are_the_float64_ones_rounded(observe_field):
+    env = pursuit_evasion_v0.parallel_env(n_pursuers=2, n_evaders=2, observe_field=observe_field)
+    obs, _ = env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        if not env.agents:
+            break
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        wide = batch_observations(env.sim, env._rays, env._v_ref, env._horizon)
+        narrow = batch_observations(env.sim, env._rays, env._v_ref, env._horizon, dtype=np.float32)
+        assert narrow.tobytes() == wide.astype(np.float32).tobytes()
+        n_base = wide.shape[-1]
+        for i, a in enumerate(env.possible_agents):
+            if a in obs:
+                assert obs[a][:n_base].tobytes() == narrow[0, i].tobytes()
