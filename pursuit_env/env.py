@@ -76,16 +76,18 @@ def agent_infos(
     sim: PursuitSim,
     envs: Sequence[int] | None = None,
     after: tuple[np.ndarray, np.ndarray] | None = None,
+    agents: Sequence[int] | None = None,
 ) -> list[list[dict[str, Any]]]:
-    """The info dicts (see the env's Infos) of every agent in copies ``envs`` of ``sim``
-    (default: all), ``[copy][agent]``; shared by the single and the batched env.
+    """The info dicts (see the env's Infos) of agents ``agents`` (rows; default all) in
+    copies ``envs`` of ``sim`` (default: all), ``[copy][agent]``; shared by the single and
+    the batched env.
 
     ``after`` is the :func:`summaries` of the current state when the caller has them
     (from :func:`advance`), else they are computed.
     """
     nearest, no_path = summaries(sim) if after is None else after
     np_ = sim.n_pursuers
-    n = len(sim.agent_ids)
+    rows = range(len(sim.agent_ids)) if agents is None else agents
     out = []
     for k in range(sim.batch) if envs is None else envs:
         pos = sim.batch_positions[k]
@@ -100,7 +102,7 @@ def agent_infos(
                     "distance_to_nearest_opponent": near[i],
                     "no_path": blocked[i],
                 }
-                for i in range(n)
+                for i in rows
             ]
         )
     return out

@@ -271,7 +271,7 @@ class BatchedCopies:
         for k, aid in enumerate(self.possible_agents):
             if aid in self.opponents:
                 self.opponents[aid].reset_copy(e, policy_rng(env_seed, k))
-        return agent_infos(self.sim, [e])[0][self.li]
+        return agent_infos(self.sim, [e], agents=(self.li,))[0][0]
 
     def observe(self) -> np.ndarray:
         """Every agent's observation ``(B, N, obs)`` float32 (kept in :attr:`obs`)."""
@@ -308,7 +308,7 @@ class BatchedCopies:
         terminated = run & ~sim.batch_active[:, self.li]
         self._gone[run] |= ~sim.batch_active[run] | truncated[run, None]
         rewards = np.where(run, rew[:, self.li], 0.0)
-        infos = [row[self.li] for row in agent_infos(sim, after=after)]
+        infos = [row[0] for row in agent_infos(sim, after=after, agents=(self.li,))]
         return rewards, terminated, truncated, infos
 
 

@@ -9,6 +9,8 @@ from agents.controllers import NORM_GUARD, normalise
 from pursuit_env import pursuit_evasion_v0
 from pursuit_env.config import EnvConfig
 from pursuit_env.fields import HarmonicField
+from pursuit_env.fields.harmonic import rim_of_disc
+from pursuit_env.fields.operators import disc_weights
 from pursuit_env.kernels import min_hypot
 from pursuit_env.maps import make_map
 from pursuit_env.observations import batch_observations
@@ -98,3 +100,21 @@ def test_float32_observations_are_the_float64_ones_rounded(observe_field):
         for i, a in enumerate(env.possible_agents):
             if a in obs:
                 assert obs[a][:n_base].tobytes() == narrow[0, i].tobytes()
+
+
+def test_rim_of_disc_keeps_exactly_the_cells_with_a_non_full_neighbour():
+    ws = make_map("cluttered", seed=0)
+    rng = np.random.default_rng(5)
+    nx = ws.shape[1]
+    for _ in range(20):
+        centres = ws.random_free_points(rng, int(rng.integers(1, 4)))
+        flat, w = disc_weights(ws, centres, float(rng.uniform(0.5, 3.0)), ws.free)
+        full = set(flat[w >= 1.0].tolist())
+        core = [
+            w[k] >= 1.0 and all(c + d in full for d in (1, -1, nx, -nx))
+            for k, c in enumerate(flat.tolist())
+        ]
+        keep = ~np.array(core, dtype=bool)
+        rim, rim_w = rim_of_disc(flat, w, nx)
+        np.testing.assert_array_equal(rim, flat[keep])
+        assert rim_w.tobytes() == w[keep].tobytes()

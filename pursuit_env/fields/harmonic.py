@@ -141,26 +141,39 @@ def rim_of_disc(flat: np.ndarray, w: np.ndarray, nx: int) -> tuple[np.ndarray, n
     A core cell's row is harmonic with every neighbour at ``U = C``, so it solves to ``C``
     without a Dirichlet row of its own; only the rim enters the capacitance system.
     """
-    core = _core_cells(flat, w, nx)
-    return flat[~core], w[~core]
+    keep = _rim_positions(flat, w, nx)
+    return flat[keep], w[keep]
 
 
 @numba.njit(cache=True, nogil=True)
-def _core_cells(flat, w, nx):
-    """Full-weight cells of ``flat`` (sorted) whose four neighbours are full-weight cells."""
+def _rim_positions(flat, w, nx):
+    """Positions in ``flat`` (sorted cells, weights ``w``) of the rim of :func:`rim_of_disc`."""
     full = flat[w >= 1.0]
-    core = np.zeros(flat.size, dtype=np.bool_)
+    keep = np.empty(flat.size, dtype=np.intp)
+    m = 0
     for k in range(flat.size):
-        if w[k] < 1.0:
-            continue
-        c = flat[k]
-        nb = np.array([c + 1, c - 1, c + nx, c - nx])
-        pos = np.searchsorted(full, nb)
-        ok = True
-        for t in range(4):
-            ok = ok and pos[t] < full.size and full[min(pos[t], full.size - 1)] == nb[t]
-        core[k] = ok
-    return core
+        core = w[k] >= 1.0
+        if core:
+            c = flat[k]
+            for nb in (c + 1, c - 1, c + nx, c - nx):
+                pos = np.searchsorted(full, nb)
+                core = core and pos < full.size and full[pos] == nb
+        if not core:
+            keep[m] = k
+            m += 1
+    return keep[:m]
+
+
+@numba.njit(cache=True, nogil=True)
+def _rim_unknowns(flat, w, nx, index):
+    """The rim of :func:`rim_of_disc` as unknowns ``index[cell]``, with its weights."""
+    keep = _rim_positions(flat, w, nx)
+    ids = np.empty(keep.size, dtype=index.dtype)
+    weights = np.empty(keep.size)
+    for m in range(keep.size):
+        ids[m] = index[flat[keep[m]]]
+        weights[m] = w[keep[m]]
+    return ids, weights
 
 
 class HarmonicField(PotentialField):
@@ -234,8 +247,8 @@ class HarmonicField(PotentialField):
 
     def _solve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         op = self.operator
-        flat, w = rim_of_disc(*self._sink(op.unknown), self.workspace.shape[1])
-        ids = op.cells.index.ravel()[flat]
+        flat, w = self._sink(op.unknown)
+        ids, w = _rim_unknowns(flat, w, self.workspace.shape[1], op.cells.index.ravel())
         if ids.size == 0:  # every target outside the unknowns (BVP-2, other component)
             return ids, np.zeros(0), np.zeros(op.cells.n)
         y, x = op.cache.capacitance(ids, w, KAPPA, self.C)
