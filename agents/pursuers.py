@@ -69,6 +69,10 @@ class FieldPursuer(ScriptedPolicy):
     def direction(self, sample: FieldSample) -> np.ndarray:
         raise NotImplementedError
 
+    #: Whether :meth:`direction` reads the sample's time derivatives (if not, the probe
+    #: samples the present only and leaves them zero).
+    uses_time_derivative = True
+
     def _targets(self, view: SimView) -> np.ndarray:
         return view.opponents(self.agent_id)
 
@@ -89,7 +93,8 @@ class FieldPursuer(ScriptedPolicy):
         pos = view.positions[self.index][None]
         if not self._started or len(self._targets(view)) == 0 or not self.field.reachable(pos)[0]:
             return np.zeros(2)
-        return normalise(self.direction(self.field.probe(pos))[0])
+        sample = self.field.probe(pos, time_derivative=self.uses_time_derivative)
+        return normalise(self.direction(sample)[0])
 
 
 class HarmonicPursuer(FieldPursuer):
@@ -98,6 +103,8 @@ class HarmonicPursuer(FieldPursuer):
 
     def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
         return HarmonicField(workspace, boundary=self.boundary, target_radius=radius)
+
+    uses_time_derivative = False
 
     def direction(self, sample: FieldSample) -> np.ndarray:
         return gradient_descent(sample.gradient)
@@ -121,6 +128,8 @@ class DiffusionPursuer(FieldPursuer):
         return DiffusionField(
             workspace, diffusivity=self.diffusivity, boundary=self.boundary, target_radius=radius
         )
+
+    uses_time_derivative = False
 
     def direction(self, sample: FieldSample) -> np.ndarray:
         return gradient_descent(sample.gradient)
@@ -207,6 +216,10 @@ class WavePursuer(FieldPursuer):
             boundary=self.boundary,
             target_radius=radius,
         )
+
+    @property
+    def uses_time_derivative(self) -> bool:  # type: ignore[override]
+        return self.ode != "gradient"
 
     def direction(self, sample: FieldSample) -> np.ndarray:
         if self.ode == "paper":

@@ -287,21 +287,24 @@ class PotentialField(ABC):
         u_prev, _ = self._sample(points, previous=True)
         return (-(u_now - u_prev) / self._last_dt).reshape(shape)
 
-    def probe(self, points: np.ndarray) -> FieldSample:
+    def probe(self, points: np.ndarray, *, time_derivative: bool = True) -> FieldSample:
         """Everything a controller reads at points ``(n, 2)``, from two samplings.
 
         ``value`` ``(n,)``, ``gradient`` ``(n, 2)``, the partial ``time_derivative``
         ``(n,)`` and its gradient ``(n, 2)`` over the last step (zeros before the first).
+        With ``time_derivative=False`` only the present is sampled and the last two are
+        zeros (for controllers that read ``V`` and ``grad V`` alone).
         """
         ws = self.workspace
         p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
         flat, wgt = _stencil(p, ws.cell_size, *ws.shape)  # the same cells at both times
         cells = flat.ravel()
         now = self._u_at(cells).reshape(flat.shape)
-        before = now if self._last_dt == 0.0 else self._u_at(cells, True).reshape(flat.shape)
+        last_dt = self._last_dt if time_derivative else 0.0
+        before = now if last_dt == 0.0 else self._u_at(cells, True).reshape(flat.shape)
         parts = _probe_combine(
             now, before, flat, ws.occupancy.ravel(), wgt, ws.cell_size,
-            self.boundary == "neumann", self._last_dt, self.C,
+            self.boundary == "neumann", last_dt, self.C,
         )  # fmt: skip
         return FieldSample(*parts)
 
