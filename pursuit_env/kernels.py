@@ -226,14 +226,11 @@ def limit_actions(u):
     place: a row with a component beyond 1 is first divided by it (``hypot`` of huge finite
     values would overflow), then a row of norm above 1 by its norm.
 
-    Returns False, with ``u`` left unchanged, when some entry is not finite (the caller
-    then says which); True otherwise."""
+    Returns whether every entry was finite (if not, the caller says which)."""
+    finite = True
     for b in range(u.shape[0]):
         for i in range(u.shape[1]):
-            if not (math.isfinite(u[b, i, 0]) and math.isfinite(u[b, i, 1])):
-                return False
-    for b in range(u.shape[0]):
-        for i in range(u.shape[1]):
+            finite = finite and math.isfinite(u[b, i, 0]) and math.isfinite(u[b, i, 1])
             big = max(abs(u[b, i, 0]), abs(u[b, i, 1]))
             if big > 1.0:
                 u[b, i, 0] /= big
@@ -242,7 +239,7 @@ def limit_actions(u):
             if norm > 1.0:
                 u[b, i, 0] /= norm
                 u[b, i, 1] /= norm
-    return True
+    return finite
 
 
 @numba.njit(**_JIT)
