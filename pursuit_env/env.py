@@ -88,24 +88,20 @@ def agent_infos(
     nearest, no_path = summaries(sim) if after is None else after
     np_ = sim.n_pursuers
     rows = range(len(sim.agent_ids)) if agents is None else agents
-    out = []
-    for k in range(sim.batch) if envs is None else envs:
-        pos = sim.batch_positions[k]
-        captured = [False] * np_ + sim.batch_captured[k].tolist()
-        near = nearest[k].tolist()
-        blocked = no_path[k].tolist()
-        out.append(
-            [
-                {
-                    "position": pos[i].copy(),
-                    "captured": captured[i],
-                    "distance_to_nearest_opponent": near[i],
-                    "no_path": blocked[i],
-                }
-                for i in rows
-            ]
-        )
-    return out
+    captured, near, blocked = (a.tolist() for a in (sim.batch_captured, nearest, no_path))
+    pos = sim.batch_positions
+    return [
+        [
+            {
+                "position": pos[k, i].copy(),
+                "captured": captured[k][i - np_] if i >= np_ else False,
+                "distance_to_nearest_opponent": near[k][i],
+                "no_path": blocked[k][i],
+            }
+            for i in rows
+        ]
+        for k in (range(sim.batch) if envs is None else envs)
+    ]
 
 
 class PursuitEvasionEnv(ParallelEnv):

@@ -130,7 +130,10 @@ class _BatchedFieldPursuer:
     def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
         sim = self.sim
         B = sim.batch
-        targets = [self._targets(e) for e in range(B)]
+        if sim.batch_active[:, self._opp].all():  # every evader on: one copy, a view per env
+            targets = list(sim.batch_positions[:, self._opp].copy())
+        else:
+            targets = [self._targets(e) for e in range(B)]
         steps = sim.batch_step_count - self.last_step
         advance = live & (steps > 0)
         has = np.array([len(t) > 0 for t in targets])
