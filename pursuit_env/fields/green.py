@@ -31,6 +31,10 @@ import scipy.sparse.linalg as spla
 __all__ = ["GreenCache", "LDLFactor"]
 
 _JIT = {"cache": True, "nogil": True, "boundscheck": False}
+#: Depths a chain of :meth:`LDLFactor._runs` may skip (padded with zeros): fewer, longer
+#: chains. 8 gave the fastest forward solves at 128^2 (13.0 -> 9.0 us per path; 0, 2, 4, 8
+#: and 16 tried) for 31% more stored entries.
+CHAIN_GAP = 8
 
 
 @numba.njit(**_JIT)
@@ -331,26 +335,30 @@ class LDLFactor:
     def _runs(self, depth: np.ndarray) -> tuple[np.ndarray, ...]:
         """The entries of ``L`` cut into chains for :func:`_forward_paths`.
 
-        Rows are sorted, so going down a column the depth falls; a chain ends where it does
-        not fall by exactly one (the next entry is not the parent of the last). Returns
-        ``(depth, runptr, run_lo, run_q, run_len, rev)``: column ``k``'s chains are
-        ``runptr[k]:runptr[k + 1]``; chain ``c`` covers entries ``run_q[c]`` onwards,
-        ``run_len[c]`` of them, and depths ``run_lo[c]`` upwards; ``rev`` holds ``data``
-        reversed within each chain (lowest depth first).
+        Rows are sorted, so going down a column the depth falls. A chain runs on while the
+        depth falls by at most ``CHAIN_GAP + 1`` from one entry to the next; the skipped
+        depths are stored as zeros, whose update ``z -= 0 * z_k`` leaves ``z`` exactly as
+        it was, so fewer, longer chains cost a few idle multiplies and change no bit.
+        Returns ``(depth, runptr, run_lo, run_q, run_len, rev)``: column ``k``'s chains are
+        ``runptr[k]:runptr[k + 1]``; chain ``c`` covers depths ``run_lo[c]`` upwards,
+        ``run_len[c]`` of them, with their entries (lowest depth first) at
+        ``rev[run_q[c]:run_q[c] + run_len[c]]``.
         """
         indptr, nnz = self.indptr, self.data.size
         row_depth = depth[self.indices]
         cut = np.zeros(nnz, dtype=bool)
-        cut[1:] = np.diff(row_depth) != -1
+        cut[1:] = np.diff(row_depth) < -(CHAIN_GAP + 1)
         cut[indptr[:-1][np.diff(indptr) > 0]] = True  # a column's first entry
-        run_q = np.flatnonzero(cut)
-        run_len = np.diff(np.append(run_q, nnz))
-        run_lo = row_depth[run_q + run_len - 1]
-        runptr = np.searchsorted(run_q, indptr)  # runs start at entries; columns too
-        first = np.repeat(run_q, run_len)
-        rev = self.data[2 * first + np.repeat(run_len, run_len) - 1 - np.arange(nnz)]
-        return (depth, runptr.astype(np.int64), run_lo, run_q.astype(np.int64),
-                run_len.astype(np.int64), rev)  # fmt: skip
+        first = np.flatnonzero(cut)  # each chain's first entry (its deepest)
+        last = np.append(first[1:], nnz) - 1
+        run_lo = row_depth[last]
+        run_len = row_depth[first] - run_lo + 1
+        run_q = np.concatenate([[0], np.cumsum(run_len)[:-1]]).astype(np.int64)
+        chain = np.cumsum(cut) - 1  # the chain of every entry
+        rev = np.zeros(int(run_len.sum()))
+        rev[run_q[chain] + row_depth - run_lo[chain]] = self.data
+        runptr = np.searchsorted(first, indptr)  # chains start at entries; columns too
+        return (depth, runptr.astype(np.int64), run_lo, run_q, run_len.astype(np.int64), rev)
 
     def __getstate__(self) -> dict:
         # Keep the matrix and factor again on load: the pickle stays small.

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 
 from pursuit_env.fields import HarmonicField, harmonic_direct
 from pursuit_env.fields import harmonic as harmonic_mod
-from pursuit_env.fields.green import GreenCache, LDLFactor
+from pursuit_env.fields.green import CHAIN_GAP, GreenCache, LDLFactor
 from pursuit_env.fields.harmonic import build_operator
 from pursuit_env.maps import make_map
 from pursuit_env.workspace import Workspace
@@ -178,18 +178,23 @@ def test_forward_paths_are_the_plain_scatter_bit_for_bit(name):
 
 
 def test_chains_cover_every_entry_once():
+    """Each chain lies in one column, holds its entries by depth and zeros in between."""
     _, F, _, _, _ = problem("maze-dirichlet")
     depth, runptr, run_lo, run_q, run_len, rev = F.runs
     assert runptr[0] == 0 and runptr[-1] == run_q.size
     seen = np.zeros(F.data.size, dtype=int)
     for k in range(F.n):
+        q = np.arange(F.indptr[k], F.indptr[k + 1])
+        d = depth[F.indices[q]]
         for c in range(runptr[k], runptr[k + 1]):
-            q = np.arange(run_q[c], run_q[c] + run_len[c])
-            assert np.all((F.indptr[k] <= q) & (q < F.indptr[k + 1]))  # inside column k
-            rows = F.indices[q]
-            np.testing.assert_array_equal(depth[rows], run_lo[c] + np.arange(run_len[c])[::-1])
-            np.testing.assert_array_equal(rev[q], F.data[q][::-1])
-            seen[q] += 1
+            inside = (run_lo[c] <= d) & (d < run_lo[c] + run_len[c])
+            assert inside.any() and d[inside].min() == run_lo[c]
+            seg = rev[run_q[c] : run_q[c] + run_len[c]]
+            expected = np.zeros(run_len[c])
+            expected[d[inside] - run_lo[c]] = F.data[q[inside]]
+            np.testing.assert_array_equal(seg, expected)
+            assert np.all(np.diff(np.flatnonzero(seg)) <= CHAIN_GAP + 1)
+            seen[q[inside]] += 1
     assert np.all(seen == 1)
 
 
