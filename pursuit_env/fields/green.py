@@ -133,10 +133,11 @@ def gram(idx, val, lens, slots, mark):
         s = slots[i]
         for t in range(lens[s]):
             k = idx[s, t]
-            if mark[k] < 0:
-                mark[k] = nu
-                union[nu] = k
-                nu += 1
+            if mark[k] >= 0:  # an earlier path went on from here to the root: all marked
+                break
+            mark[k] = nu
+            union[nu] = k
+            nu += 1
     Z = np.zeros((m, nu))
     for i in range(m):
         s = slots[i]
