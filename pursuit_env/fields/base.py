@@ -322,4 +322,4 @@ class PotentialField(ABC):
             np.ascontiguousarray(p).reshape(-1, 2), self.targets, start, ws.occupancy,
             ws.components, ws.cell_size, ws.width, ws.height, out.reshape(-1),
         )  # fmt: skip
-        return out
+        return out if out.ndim else out[()]  # one point: a numpy bool, as a reduction gives

@@ -103,7 +103,9 @@ def build_operator(
 
 
 def _operator(ws: Workspace, boundary: str, pinned_flat: int | None, screening: float) -> _Operator:
-    per_map = _OPERATORS.setdefault(ws, OrderedDict())
+    per_map = _OPERATORS.get(ws)
+    if per_map is None:
+        per_map = _OPERATORS[ws] = OrderedDict()
     key = (boundary, pinned_flat, screening)
     op = per_map.get(key)
     if op is None:
