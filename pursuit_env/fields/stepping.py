@@ -95,10 +95,12 @@ def explicit_substeps(U, U_old, spare, off, deg, d, nx, n, a, b, c, disc, w, C):
     """``n`` substeps ``U+ = a U + b U- + c (-A U)`` on the unknowns, each followed by the
     disc rows' relaxation; returns the new ``(U, U-)``.
 
-    ``U`` and ``U-`` are flat grid arrays, 0 off the unknowns; ``off`` lists the cells of
-    rows 1 .. ny-2 that are not unknowns (walls, a pinned start, cut-off components),
-    which every substep sets back to exactly 0 (cheaper than masking every cell). The
-    outer ring of the grid is blocked and never written. ``deg`` is the diagonal of ``A``
+    ``U`` and ``U-`` are flat grid arrays, 0 off the unknowns (walls, a pinned start,
+    cut-off components). A pass computes every cell of rows 1 .. ny-2; off the unknowns
+    the result is exactly 0 wherever the cell and its four neighbours are 0, so only the
+    cells listed in ``off``, those with an unknown neighbour, are set back to 0 after it
+    (cheaper than masking every cell). The outer ring of the grid is blocked and never
+    written. ``deg`` is the diagonal of ``A``
     on the grid and ``d`` the same or its uniform value (see :func:`_stencil_pass`).
     Diffusion is ``a = 1, b = 0``; the damped leapfrog ``a = 2 / (1 + g)``,
     ``b = -(1 - g) / (1 + g)``. The only implementation of the stencil.
@@ -176,9 +178,17 @@ def gather_levels(S, roles, flat, previous):
 
 
 def _stencil_terms(unknown: np.ndarray, deg: np.ndarray) -> tuple[np.ndarray, float | np.ndarray]:
-    """``off`` and ``d`` of :func:`explicit_substeps` for an operator's unknowns and degree."""
+    """``off`` and ``d`` of :func:`explicit_substeps` for an operator's unknowns and degree:
+    the cells of rows 1 .. ny-2 off the unknowns with an unknown among their four
+    neighbours, and the degree (a number where it is the same on every unknown)."""
     nx = unknown.shape[1]
-    off = np.flatnonzero(~unknown.ravel()[nx:-nx]) + nx
+    near = np.zeros_like(unknown)
+    near[1:] |= unknown[:-1]
+    near[:-1] |= unknown[1:]
+    near[:, 1:] |= unknown[:, :-1]
+    near[:, :-1] |= unknown[:, 1:]
+    edge = (near & ~unknown).ravel()
+    off = np.flatnonzero(edge[nx:-nx]) + nx
     on = deg[unknown]
     uniform = on.size and np.all(on == on[0])
     return off.astype(np.int64), float(on[0]) if uniform else np.ascontiguousarray(deg.ravel())

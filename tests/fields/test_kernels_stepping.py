@@ -159,8 +159,10 @@ def test_stencil_terms_uniform_degree_only_with_dirichlet_walls():
         off, d = _stencil_terms(unknown, deg)
         assert isinstance(d, float) == uniform
         nx = ws.shape[1]
-        expected = [k for k in range(nx, unknown.size - nx) if not unknown.ravel()[k]]
-        assert off.tolist() == expected
+        u = np.pad(unknown, 1)  # off the unknowns, next to one: the cells a pass can touch
+        near = u[:-2, 1:-1] | u[2:, 1:-1] | u[1:-1, :-2] | u[1:-1, 2:]
+        expected = [k for k in range(nx, unknown.size - nx) if (near & ~unknown).ravel()[k]]
+        assert off.tolist() == expected and len(expected) < (~unknown).sum()
     assert d.shape == (unknown.size,)
 
 
@@ -219,3 +221,29 @@ def test_batch_rotates_three_grids_and_keeps_the_level_before_the_step(n):
     now, prev = gather_levels(S, roles, cells, False), gather_levels(S, roles, cells, True)
     np.testing.assert_array_equal(now[0], ref_u[flat[:4]])
     np.testing.assert_array_equal(prev[2], before[flat[:4]])
+
+
+def test_cells_inside_obstacles_stay_exactly_zero():
+    """Only the cells next to an unknown are reset; deeper inside walls a pass yields +0."""
+    from pursuit_env.maps import make_map
+
+    ws = make_map("cluttered", cell_size=0.5)
+    _, _, deg, unknown = build_operator(ws, "dirichlet", None, 0.0)
+    off, d = _stencil_terms(unknown, deg)
+    nx = ws.shape[1]
+    inner = ~unknown.ravel()
+    inner[off] = False
+    assert inner[nx:-nx].sum() > 50  # the map has cells a reset never touches
+    rng = np.random.default_rng(7)
+    U, U_old = np.zeros(unknown.size), np.zeros(unknown.size)
+    U[unknown.ravel()] = rng.uniform(0, 1, unknown.sum())
+    U_old[unknown.ravel()] = rng.uniform(0, 1, unknown.sum())
+    a, b, c = coefficients("wave")
+    none_i, none_w = np.zeros(0, dtype=np.intp), np.zeros(0)
+    u, u_old = explicit_substeps(
+        U, U_old, np.zeros(0), off, deg.ravel(), d, nx, 60, a, b, c, none_i, none_w, 1.0
+    )
+    for level in (u, u_old):
+        assert np.abs(level[unknown.ravel()]).max() > 0  # the state is alive
+        assert np.all(level[~unknown.ravel()] == 0.0)
+        assert not np.signbit(level[~unknown.ravel()]).any()
