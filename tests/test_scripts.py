@@ -46,6 +46,25 @@ def test_bench_speed_quick_prints_ratios(capsys):
     assert "Peak resident set" in out
 
 
+def test_profile_step_splits_the_step_into_kernels_and_python(capsys):
+    import numba
+
+    from pursuit_env.fields import stepping
+
+    mod = load_script("profile_step")
+    assert mod.main(["--steps", "60", "--warmup", "20"]) == 0
+    assert isinstance(stepping.batch_substeps, numba.core.registry.CPUDispatcher)  # restored
+    out = capsys.readouterr().out
+    total = float(re.search(r": ([\d.]+) us per env step", out).group(1))
+    rows = {ln.split("|")[1].strip(): float(ln.split("|")[2]) for ln in out.splitlines()
+            if ln.startswith("| ") and not ln.startswith("| part")}  # fmt: skip
+    assert "kernel `batch_substeps`" in rows  # the wave field's substeps were timed
+    assert rows["Python and numpy"] > 0
+    assert abs(sum(rows.values()) - total) <= 0.02 * total + 1.0  # the parts add up
+    with pytest.raises(SystemExit):
+        mod.main(["--steps", "0"])
+
+
 def test_readme_quick_start_matches_ci():
     """The README's test command is the one .ci/run runs, after the same set-up."""
     readme = (ROOT / "README.md").read_text()
