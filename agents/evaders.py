@@ -57,7 +57,7 @@ class _PursuerFieldEvader(ScriptedPolicy):
         if len(pursuers) == 0:
             return None
         if self._solved_at != view.step_count:
-            self.field.reset(pursuers)
+            self.field._reset_trusted(pursuers)  # free points from the simulator
             self._solved_at = view.step_count
         return self.field
 

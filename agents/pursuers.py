@@ -86,8 +86,8 @@ class FieldPursuer(ScriptedPolicy):
 
     def _advance(self, view: SimView, elapsed: float) -> None:
         targets = self._targets(view)
-        if len(targets) and self._started:
-            self.field.step(elapsed, targets)
+        if len(targets) and self._started:  # free points from the simulator
+            self.field._step_trusted(elapsed, targets)
 
     def _decide(self, view: SimView) -> np.ndarray:
         pos = view.positions[self.index][None]

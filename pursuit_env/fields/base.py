@@ -203,6 +203,25 @@ class PotentialField(ABC):
         self._last_dt = dt
         return self
 
+    def _step_trusted(self, dt: float, targets: np.ndarray) -> None:
+        """:meth:`step` for a ``dt > 0`` and ``targets`` known to be free points, a float
+        ``(k >= 1, 2)`` array (positions from the simulator): the same step, without
+        checking them again."""
+        self._check_step(dt)
+        self._targets = targets
+        self._step(dt)
+        self.time += dt
+        self._last_dt = dt
+
+    def _reset_trusted(self, targets: np.ndarray, start: np.ndarray | None = None) -> None:
+        """:meth:`reset` for ``targets`` known to be free points, a float ``(k >= 1, 2)``
+        array (positions from the simulator); ``start`` is checked as by :meth:`reset`."""
+        self._targets = targets
+        self._start = self._check_start(start)
+        self.time = 0.0
+        self._last_dt = 0.0
+        self._reset()
+
     def _check_step(self, dt: float) -> None:  # noqa: B027 - an optional hook
         """Subclass hook: raise ValueError before anything changes if ``dt`` cannot be taken."""
 

@@ -56,6 +56,9 @@ class DiffusionField(TimeSteppedField):
     def stability_limit(self) -> float:
         return 0.25 * self.workspace.cell_size**2 / self.diffusivity
 
+    def _plan_key(self) -> tuple:
+        return (self.cfl, self.substeps, self.workspace.cell_size, self.diffusivity)
+
     def _coefficients(self, tau: float) -> tuple[float, float, float]:
         # forward Euler, U+ = U + (D tau / h^2) (-A U)
         return 1.0, 0.0, self.diffusivity * tau / self.workspace.cell_size**2

@@ -30,7 +30,7 @@ from .._validate import positive, positive_int
 from ..workspace import Workspace
 from .base import PotentialField, _combine, _stencil
 from .harmonic import KAPPA, HarmonicField
-from .operators import Boundary, batch_disc_weights
+from .operators import Boundary, _disc_weights, batch_disc_weights
 
 
 def _rows(d, nx, size):
@@ -226,6 +226,7 @@ class TimeSteppedField(PotentialField):
         if substeps is not None and (not isinstance(substeps, int | np.integer) or substeps < 1):
             raise ValueError(f"substeps must be a positive integer or None, got {substeps!r}")
         self.substeps = substeps
+        self._plan_memo: tuple = (None,) * 4  # (dt, _plan_key(), plan, MAX_SUBSTEPS): _plan
         self._harmonic = HarmonicField(
             workspace, boundary=boundary, C=C, target_radius=target_radius
         )
@@ -269,8 +270,28 @@ class TimeSteppedField(PotentialField):
             )
         return max(1, math.ceil(n - 1e-9))
 
+    def _plan_key(self) -> tuple | None:
+        """Every attribute :attr:`stability_limit` and :meth:`_coefficients` read: the key,
+        with ``dt``, of the substep plan :meth:`_plan` keeps. None (here): no plan is kept,
+        it is computed on every step; subclasses that know their parameters return them."""
+        return None
+
+    def _plan(self, dt: float) -> tuple[int, float, float, float]:
+        """``(n, a, b, c)`` of an env step of ``dt``: :meth:`substeps_for` and
+        :meth:`_coefficients` of ``dt / n`` (raising as they do), kept while ``dt`` and
+        :meth:`_plan_key` stay the same."""
+        key = self._plan_key()
+        memo = self._plan_memo
+        if key is not None and memo[0] == dt and memo[1] == key and memo[3] == MAX_SUBSTEPS:
+            return memo[2]
+        n = self.substeps_for(dt)
+        plan = (n, *self._coefficients(dt / n))
+        if key is not None:
+            self._plan_memo = (dt, key, plan, MAX_SUBSTEPS)
+        return plan
+
     def _check_step(self, dt: float) -> None:
-        self.substeps_for(dt)
+        self._plan(dt)
 
     # ---------------------------------------------------------------- lifecycle
 
@@ -324,6 +345,8 @@ class TimeSteppedField(PotentialField):
         n = self.workspace.occupancy.size
         self._S = np.zeros((batch, 3, n))  # three grids per copy (see batch_substeps)
         self._roles = np.tile(np.arange(3, dtype=np.int64), (batch, 1))  # U, U-, before
+        self._ptr1 = np.zeros(2, dtype=np.int64)  # one copy's disc pointers, [0, m]
+        self._run1 = np.ones(1, dtype=bool)  # one copy runs
 
     @property
     def _U(self) -> np.ndarray:
@@ -339,6 +362,7 @@ class TimeSteppedField(PotentialField):
         if getattr(self, "_unknown", None) is not op.unknown:
             self._unknown, self._deg = op.unknown, op.deg
             self._off, self._d = _stencil_terms(op.unknown, op.deg)
+            self._deg_flat = op.deg.ravel()
         u = self._harmonic.u.ravel()
         self._S[e, :] = u
         self._roles[e] = (0, 1, 2)
@@ -364,6 +388,19 @@ class TimeSteppedField(PotentialField):
         self._last_dt = 0.0
 
     def _step(self, dt: float) -> None:
+        if self._S.shape[0] == 1:  # one copy: no batch bookkeeping, the plan kept per dt
+            n, a, b, c = self._plan(dt)
+            disc, w = _disc_weights(
+                np.ascontiguousarray(self.targets, dtype=float).reshape(-1, 2),
+                float(self.target_radius), self.workspace.cell_size, self._unknown,
+            )  # fmt: skip
+            ptr = self._ptr1
+            ptr[1] = disc.size
+            batch_substeps(
+                self._S, self._roles, self._run1, self._off, self._deg_flat, self._d,
+                self.workspace.shape[1], n, a, b, c, ptr, disc, w, float(self.C),
+            )  # fmt: skip
+            return
         disc, w = self._sink(self._unknown)
         self._advance(dt, np.array([0, disc.size], dtype=np.int64), disc, w, np.ones(1, dtype=bool))
 
@@ -383,9 +420,8 @@ class TimeSteppedField(PotentialField):
     ) -> None:
         """The substeps of every copy with ``run``; copy ``e``'s disc is
         ``disc[ptr[e]:ptr[e + 1]]`` with weights ``w[ptr[e]:ptr[e + 1]]``."""
-        n = self.substeps_for(dt)
-        a, b, c = self._coefficients(dt / n)
-        args = (self._off, self._deg.ravel(), self._d, self.workspace.shape[1], n, a, b, c)
+        n, a, b, c = self._plan(dt)
+        args = (self._off, self._deg_flat, self._d, self.workspace.shape[1], n, a, b, c)
         threads = getattr(self, "_threads", 1)
         if threads == 1:
             batch_substeps(self._S, self._roles, run, *args, ptr, disc, w, float(self.C))

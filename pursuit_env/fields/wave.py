@@ -71,6 +71,9 @@ class WaveField(TimeSteppedField):
     def stability_limit(self) -> float:
         return self.workspace.cell_size / (self.wave_speed * math.sqrt(2.0))
 
+    def _plan_key(self) -> tuple:
+        return (self.cfl, self.substeps, self.workspace.cell_size, self.wave_speed, self.damping)
+
     def _coefficients(self, tau: float) -> tuple[float, float, float]:
         # (1 + g) U+ = 2 U - (1 - g) U- + c2 (-A U),  g = gamma tau / 2
         c2 = (self.wave_speed * tau / self.workspace.cell_size) ** 2

@@ -154,3 +154,55 @@ def test_stepping_matches_a_dense_reference_with_a_moving_target(cls, boundary):
         got = np.array([f.u[c] for c in cells])
         np.testing.assert_allclose(got, u, rtol=0, atol=1e-12)
     assert np.abs(u - u0).max() > 1e-2  # the moving target really changed the field
+
+
+@pytest.mark.parametrize(
+    "cls, changes",
+    [
+        (WaveField, {"wave_speed": 4.0, "damping": 0.5, "cfl": 0.5, "substeps": 7}),
+        (DiffusionField, {"diffusivity": 2.0, "cfl": 0.4, "substeps": 23}),
+    ],
+)
+def test_the_kept_substep_plan_follows_every_parameter(cls, changes):
+    """A parameter changed between steps takes effect at once (the plan kept per ``dt`` is
+    keyed on all of them), and a change that breaks the bound raises as before."""
+    ws = make_map("cluttered")
+    t0, t1 = ws.random_free_points(np.random.default_rng(3), 2)
+    for name, value in changes.items():
+        f = cls(ws).reset(t0)
+        f.step(0.05, t0)
+        setattr(f, name, value)
+        f.step(0.05, t1)
+        g = cls(ws).reset(t0)
+        g.step(0.05, t0)
+        g.__dict__.update({name: value, "_plan_memo": (None,) * 4})
+        g.step(0.05, t1)
+        assert np.array_equal(f.u, g.u), name
+        assert f._plan(0.05) == (
+            f.substeps_for(0.05),
+            *f._coefficients(0.05 / f.substeps_for(0.05)),
+        )
+    f = cls(ws, substeps=1).reset(t0)
+    f.step(0.5 * f.stability_limit, t0)
+    f.substeps = None
+    f.step(0.5 * f.stability_limit, t0)
+    f.substeps = 1
+    f.cfl = 1.0
+    with pytest.raises(ValueError, match="exceeds the stability bound"):
+        f.step(2.0 * f.stability_limit, t0)
+
+
+def test_a_step_of_one_copy_equals_the_batched_step():
+    """The single field's one-call step and the batch path compute the same levels."""
+    ws = make_map("cluttered")
+    t = ws.random_free_points(np.random.default_rng(5), 3)
+    f = WaveField(ws).reset(t[0])
+    g = WaveField(ws).reset(t[0])
+    for k in range(1, 3):
+        f.step(0.05, t[k])
+        g._targets = np.asarray(t[k], float).reshape(1, 2)
+        disc, w = g._sink(g._unknown)  # the batch path of the same step
+        g._advance(0.05, np.array([0, disc.size]), disc, w, np.ones(1, dtype=bool))
+        g._last_dt = 0.05
+        assert np.array_equal(f.u, g.u)
+        assert np.array_equal(f._S, g._S) and np.array_equal(f._roles, g._roles)
