@@ -10,12 +10,12 @@ potential fields, which they advance by the env's ``dt``.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
 
+from pursuit_env.kernels import finish_action
 from pursuit_env.sim import SimView
 
 __all__ = ["Policy", "ScriptedPolicy", "core_env"]
@@ -66,18 +66,21 @@ class Policy(ABC):
 
     def act(self, observation: np.ndarray | None = None) -> np.ndarray:
         """The action for the current env step: float32 ``(2,)`` with norm <= 1."""
-        if not hasattr(self, "env"):
-            raise RuntimeError(f"{type(self).__name__}.reset(env, agent_id) must come before act()")
-        view = self.env.view()
+        try:
+            view = self.env.view()
+        except AttributeError:
+            if hasattr(self, "env"):
+                raise
+            raise RuntimeError(
+                f"{type(self).__name__}.reset(env, agent_id) must come before act()"
+            ) from None
         if self._cached is None or view.step_count != self._cached_step:
             a = np.asarray(self._act(view, observation), dtype=float).reshape(2)
-            x, y = a.tolist()
-            n = float(np.hypot(x, y))  # np.hypot, not math.hypot: they round differently
-            if not math.isfinite(n):
+            out = np.empty(2, dtype=np.float32)
+            # a / |a| where |a| > 1 (np.hypot's |a|, not math.hypot's: they round differently)
+            if not finish_action(a, out):
                 raise FloatingPointError(f"{type(self).__name__} produced a non-finite action {a}")
-            if n > 1.0:
-                a = a / n
-            self._cached = a.astype(np.float32)
+            self._cached = out
             self._cached_step = view.step_count
         return self._cached.copy()
 

@@ -20,6 +20,7 @@ __all__ = [
     "clip_moves",
     "closest_approach",
     "components_of",
+    "finish_action",
     "limit_actions",
     "min_hypot",
     "move_and_capture",
@@ -364,3 +365,21 @@ def min_hypot(points, p):
     for r in range(points.shape[0]):
         best = min(best, math.hypot(points[r, 0] - p[0], points[r, 1] - p[1]))
     return best
+
+
+@numba.njit(**_JIT)
+def finish_action(a, out):
+    """A policy's action ``a`` ``(2,)`` float64 onto the unit disc, as float32 into ``out``:
+    ``a / |a|`` where ``|a| > 1``, else ``a`` (``|a|`` the C library's ``hypot``, as
+    ``np.hypot``; the float64 result rounded to float32, as ``astype``). Returns False,
+    leaving ``out`` unset, when ``|a|`` is not finite."""
+    n = math.hypot(a[0], a[1])
+    if not math.isfinite(n):
+        return False
+    if n > 1.0:
+        out[0] = a[0] / n
+        out[1] = a[1] / n
+    else:
+        out[0] = a[0]
+        out[1] = a[1]
+    return True

@@ -82,11 +82,14 @@ class SimView:
         cache = self._opponents
         out = cache.get(key)
         if out is None:
-            rows = self.evader_rows if self.is_pursuer(agent_id) else self.pursuer_rows
-            out = self.positions[rows]
+            n_p = self.n_pursuers
+            rows = slice(n_p, len(self.agent_ids)) if self.index(agent_id) < n_p else slice(0, n_p)
+            out = self.positions[rows]  # a view of the read-only positions: read-only too
             if active_only:
-                out = out[self.active[rows]]
-                out.setflags(write=False)
+                live = self.active[rows]
+                if False in live.tolist():  # someone has left: the active rows, copied
+                    out = out[live]
+                    out.setflags(write=False)
             cache[key] = out
         return out
 
@@ -255,17 +258,23 @@ class PursuitSim:
             return a
 
         steps = int(self.batch_step_count[env])
-        return SimView(
+        cfg = self.config
+        # SimView(...) field by field, as its __init__ and __post_init__ would set them
+        # (a frozen dataclass's __init__ costs a setattr call per field)
+        view = object.__new__(SimView)
+        view.__dict__.update(
             agent_ids=self.agent_ids,
             n_pursuers=self.n_pursuers,
             workspace=self.workspace,
-            dt=self.config.dt,
-            capture_radius=self.config.capture_radius,
+            dt=cfg.dt,
+            capture_radius=cfg.capture_radius,
             step_count=steps,
-            time=steps * self.config.dt,
+            time=steps * cfg.dt,
             positions=ro(self.batch_positions[env]),
             velocities=ro(self.batch_velocities[env]),
             speeds=self.speeds,
             active=ro(self.batch_active[env]),
             captured=ro(self.batch_captured[env]),
+            _opponents={},
         )
+        return view

@@ -11,7 +11,7 @@ from pursuit_env.config import EnvConfig
 from pursuit_env.fields import HarmonicField
 from pursuit_env.fields.harmonic import rim_of_disc
 from pursuit_env.fields.operators import disc_weights
-from pursuit_env.kernels import min_hypot
+from pursuit_env.kernels import finish_action, min_hypot
 from pursuit_env.maps import make_map
 from pursuit_env.observations import batch_observations
 from pursuit_env.rewards import step_rewards
@@ -31,6 +31,23 @@ def test_normalise_equals_the_numpy_formula_bit_for_bit():
     np.testing.assert_array_equal(normalise(g), want)
     assert normalise(g[7]).tobytes() == want[7].tobytes()
     assert normalise(g.reshape(4, -1, 2)).tobytes() == want.tobytes()
+
+
+def test_finish_action_equals_the_numpy_formula_bit_for_bit():
+    """The policies' last step: np.hypot, a / n above 1, then astype(float32)."""
+    rng = np.random.default_rng(1)
+    a = rng.standard_normal((20_000, 2)) * np.exp(rng.uniform(-30, 30, (20_000, 2)))
+    a[:6] = [[0.0, 0.0], [0.6, 0.8], [1.0, 1e-17], [-1.0, 0.0], [1e308, 1e308], [3e-39, 0.0]]
+    unit = a / np.hypot(a[:, :1], a[:, 1:])
+    a[6:1000] = unit[6:1000]  # on the rim, where |a| rounds to either side of 1
+    out = np.empty(2, dtype=np.float32)
+    for row in a:
+        n = float(np.hypot(*row.tolist()))
+        want = (row / n if n > 1.0 else row).astype(np.float32)
+        assert finish_action(row, out)
+        assert out.tobytes() == want.tobytes()
+    for bad in ([np.nan, 0.0], [np.inf, 1.0], [1.0, -np.inf], [np.inf, np.nan]):
+        assert not finish_action(np.array(bad), out)
 
 
 @pytest.mark.parametrize("n_e", [1, 2, 3, 7, 8, 9])

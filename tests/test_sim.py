@@ -249,6 +249,34 @@ def test_distances_and_view():
         view.index("nobody")
 
 
+def test_view_is_the_dataclass_built_field_by_field():
+    """view() fills the frozen dataclass directly: the same fields as SimView(...), still
+    frozen, copies marked read-only, and opponents read-only with or without leavers."""
+    import dataclasses
+
+    from pursuit_env.sim import SimView
+
+    sim = make_sim(n_pursuers=2, n_evaders=2)
+    sim.reset([[1.0, 1.0], [4.0, 5.0], [1.0, 5.0], [6.0, 2.0]])
+    view = sim.view()
+    names = [f.name for f in dataclasses.fields(SimView)]
+    ref = SimView(**{k: getattr(view, k) for k in names})
+    assert vars(view).keys() == vars(ref).keys()
+    assert view == ref and dataclasses.replace(view, step_count=3).step_count == 3
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        view.dt = 1.0
+    for arr in (view.positions, view.velocities, view.active, view.captured):
+        assert not arr.flags.writeable and not np.shares_memory(arr, sim.batch_positions)
+    for live in (True, False):
+        sim.active[3] = live
+        v = sim.view()
+        opp = v.opponents("pursuer_0")
+        assert not opp.flags.writeable
+        assert opp.tolist() == ([[1.0, 5.0], [6.0, 2.0]] if live else [[1.0, 5.0]])
+        assert v.opponents("pursuer_0") is opp  # memoised per view
+        assert v.opponents("evader_1").tolist() == [[1.0, 1.0], [4.0, 5.0]]
+
+
 # ------------------------------------------------------------------ starts
 
 

@@ -28,7 +28,7 @@ from numba.extending import overload
 
 from .._validate import positive, positive_int
 from ..workspace import Workspace
-from .base import PotentialField, _combine, _stencil
+from .base import FieldSample, PotentialField, _combine, _probe_combine, _stencil
 from .harmonic import KAPPA, HarmonicField
 from .operators import Boundary, _disc_weights, batch_disc_weights
 
@@ -175,6 +175,18 @@ def gather_levels(S, roles, flat, previous):
         for t in range(flat.shape[1]):
             out[e, t] = level[flat[e, t]]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def probe_levels(S, roles, p, h, ny, nx, occupancy, neumann, last_dt, C):
+    """:meth:`~pursuit_env.fields.base.PotentialField.probe` of copy 0 in one call: the
+    stencil of points ``p`` ``(m, 2)``, ``U`` there now and (with ``last_dt`` > 0) before
+    the last step (:func:`gather_levels`), and :func:`~pursuit_env.fields.base._probe_combine`."""
+    flat, wgt = _stencil(p, h, ny, nx)
+    cells = flat.reshape(1, -1)
+    now = gather_levels(S, roles, cells, False).reshape(flat.shape)
+    before = now if last_dt == 0.0 else gather_levels(S, roles, cells, True).reshape(flat.shape)
+    return _probe_combine(now, before, flat, occupancy, wgt, h, neumann, last_dt, C)
 
 
 def _stencil_terms(unknown: np.ndarray, deg: np.ndarray) -> tuple[np.ndarray, float | np.ndarray]:
@@ -459,6 +471,16 @@ class TimeSteppedField(PotentialField):
         """``(a, b, c)`` of the substep ``U+ = a U + b U- + c (-A U)`` for a substep ``tau``."""
 
     # ---------------------------------------------------------------- queries
+
+    def probe(self, points: np.ndarray, *, time_derivative: bool = True) -> FieldSample:
+        """See :meth:`PotentialField.probe`; here one compiled call (:func:`probe_levels`)."""
+        ws = self.workspace
+        p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        parts = probe_levels(
+            self._S, self._roles, p, ws.cell_size, *ws.shape, ws.occupancy.ravel(),
+            self.boundary == "neumann", self._last_dt if time_derivative else 0.0, self.C,
+        )  # fmt: skip
+        return FieldSample(*parts)
 
     def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
         return self._u_at_copies(np.asarray(flat).reshape(1, -1), previous)[0]
