@@ -383,3 +383,31 @@ def finish_action(a, out):
         out[0] = a[0]
         out[1] = a[1]
     return True
+
+
+@numba.njit(**_JIT)
+def finish_actions(a, out):
+    """:func:`finish_action` for every row of ``a`` ``(B, 2)`` into ``out`` ``(B, 2)``
+    float32; False (at the first row whose ``|a|`` is not finite) when one is not."""
+    for e in range(a.shape[0]):
+        if not finish_action(a[e], out[e]):
+            return False
+    return True
+
+
+@numba.njit(**_JIT)
+def batch_reachable(p, targets, counts, occ, comps, h, width, height, out):
+    """Per copy ``e``: point ``p[e]`` free and in the component of one of its targets, the
+    next ``counts[e]`` rows of ``targets``; written to ``out[e]`` (as :func:`reachable`
+    without a start, one copy at a time)."""
+    lo = 0
+    for e in range(p.shape[0]):
+        c = _component(p[e, 0], p[e, 1], occ, comps, h, width, height)
+        ok = False
+        if c > 0:
+            for t in range(lo, lo + counts[e]):
+                if _component(targets[t, 0], targets[t, 1], occ, comps, h, width, height) == c:
+                    ok = True
+                    break
+        lo += counts[e]
+        out[e] = ok

@@ -130,15 +130,22 @@ class _BatchedFieldPursuer:
     def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
         sim = self.sim
         B = sim.batch
-        if sim.batch_active[:, self._opp].all():  # every evader on: one copy, a view per env
-            targets = list(sim.batch_positions[:, self._opp].copy())
+        every = sim.batch_active[:, self._opp].all()
+        if every:  # every evader on: one copy, a view per env
+            stacked = sim.batch_positions[:, self._opp].copy()
+            targets = list(stacked)
+            counts = np.full(B, stacked.shape[1], dtype=np.int64)
         else:
             targets = [self._targets(e) for e in range(B)]
+            counts = np.array([len(t) for t in targets], dtype=np.int64)
         steps = sim.batch_step_count - self.last_step
         advance = live & (steps > 0)
-        has = np.array([len(t) > 0 for t in targets])
+        has = counts > 0
         run = advance & has & self.started
-        for n in np.unique(steps[run]):  # in practice one group: every copy one step on
+        lags = steps[run]
+        # in practice one group: every copy one step on
+        groups = lags[:1] if lags.size and (lags == lags[0]).all() else np.unique(lags)
+        for n in groups:
             group = run & (steps == n)
             self.field.step_copies(
                 n * sim.config.dt, [t if g else None for t, g in zip(targets, group, strict=True)]
@@ -147,32 +154,34 @@ class _BatchedFieldPursuer:
         self.last_step[advance] = sim.batch_step_count[advance]
         # FieldPursuer._decide, per copy: nothing to chase -> stand still
         pos = sim.batch_positions[:, self.index]
-        ok = live & self.started & has & self._reachable(pos, targets)
+        flat = stacked.reshape(-1, 2) if every else _concat(targets)
+        ok = live & self.started & has & self._reachable(pos, flat, counts)
         out = np.zeros((B, 2))
         if ok.any():
             g = self.policy.direction(self._probe(pos[:, None, :]))[:, 0]
             out[ok] = normalise(g)[ok]
-        n = np.hypot(out[:, 0], out[:, 1])
-        if not np.isfinite(n).all():
+        action = np.empty((B, 2), dtype=np.float32)
+        if not kernels.finish_actions(out, action):
             raise FloatingPointError(f"{type(self.policy).__name__} produced a non-finite action")
-        out = np.divide(out, n[:, None], out=out.copy(), where=(n > 1.0)[:, None])
-        return out.astype(np.float32)
+        return action
 
-    def _reachable(self, pos: np.ndarray, targets: list[np.ndarray]) -> np.ndarray:
-        """``PotentialField.reachable`` of each copy's pursuer, for all copies at once."""
+    def _reachable(self, pos: np.ndarray, targets: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """``PotentialField.reachable`` of each copy's pursuer, for all copies at once:
+        copy ``e``'s targets are the next ``counts[e]`` rows of ``targets``."""
         ws = self.sim.workspace
-        comp = ws.component_of(pos)
-        counts = np.array([len(t) for t in targets])
-        owner = np.repeat(np.arange(len(targets)), counts)
-        ok = np.zeros(len(targets), dtype=bool)
-        if owner.size:
-            hit = ws.component_of(np.concatenate(targets)) == comp[owner]
-            ok = np.bincount(owner, weights=hit, minlength=len(targets)) > 0
-        return ok & (comp > 0)
+        ok = np.empty(pos.shape[0], dtype=bool)
+        kernels.batch_reachable(
+            np.ascontiguousarray(pos), np.ascontiguousarray(targets, dtype=float), counts,
+            ws.occupancy, ws.components, ws.cell_size, ws.width, ws.height, ok,
+        )  # fmt: skip
+        return ok
 
     def _probe(self, points: np.ndarray) -> FieldSample:
         f = self.field
         u, gu = f.sample_copies(points)
+        if not self.policy.uses_time_derivative:  # as FieldPursuer's probe: the present only
+            zero = np.zeros_like(u)
+            return FieldSample(f.C - u, -gu, zero, np.zeros_like(gu))
         u0, gu0 = f.sample_copies(points, previous=True)
         dt = self.last_dt[:, None]
         moving = dt > 0
@@ -180,6 +189,10 @@ class _BatchedFieldPursuer:
         du = np.where(moving, (u - u0) / safe, 0.0)
         dgu = np.where(moving[..., None], (gu - gu0) / safe[..., None], 0.0)
         return FieldSample(f.C - u, -gu, -du, -dgu)
+
+
+def _concat(points: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(points) if points else np.zeros((0, 2))
 
 
 class BatchedCopies:

@@ -11,7 +11,7 @@ from pursuit_env.config import EnvConfig
 from pursuit_env.fields import HarmonicField
 from pursuit_env.fields.harmonic import rim_of_disc
 from pursuit_env.fields.operators import disc_weights
-from pursuit_env.kernels import finish_action, min_hypot
+from pursuit_env.kernels import batch_reachable, finish_action, finish_actions, min_hypot
 from pursuit_env.maps import make_map
 from pursuit_env.observations import batch_observations
 from pursuit_env.rewards import step_rewards
@@ -135,3 +135,34 @@ def test_rim_of_disc_keeps_exactly_the_cells_with_a_non_full_neighbour():
         rim, rim_w = rim_of_disc(flat, w, nx)
         np.testing.assert_array_equal(rim, flat[keep])
         assert rim_w.tobytes() == w[keep].tobytes()
+
+
+def test_finish_actions_equal_the_batched_numpy_formula_bit_for_bit():
+    """The batched pursuers' last step, as the per-copy numpy code it replaced."""
+    rng = np.random.default_rng(2)
+    a = rng.standard_normal((5_000, 2)) * np.exp(rng.uniform(-30, 30, (5_000, 2)))
+    a[:3] = [[0.0, 0.0], [0.6, 0.8], [1e308, 1e308]]
+    n = np.hypot(a[:, 0], a[:, 1])
+    want = np.divide(a, n[:, None], out=a.copy(), where=(n > 1.0)[:, None]).astype(np.float32)
+    out = np.empty_like(want)
+    assert finish_actions(a, out)
+    assert out.tobytes() == want.tobytes()
+    a[4000] = [np.nan, 0.0]
+    assert not finish_actions(a, out)
+
+
+def test_batch_reachable_equals_the_component_formula():
+    ws = make_map("rooms", cell_size=0.5)
+    rng = np.random.default_rng(3)
+    counts = np.array([1, 0, 2, 3, 1], dtype=np.int64)
+    targets = rng.uniform(0, [ws.width, ws.height], (int(counts.sum()), 2))
+    pos = rng.uniform(0, [ws.width, ws.height], (counts.size, 2))
+    pos[4] = targets[-1]
+    out = np.empty(counts.size, dtype=bool)
+    batch_reachable(pos, targets, counts, ws.occupancy, ws.components, ws.cell_size,
+                    ws.width, ws.height, out)  # fmt: skip
+    comp, tc = ws.component_of(pos), ws.component_of(targets)
+    owner = np.repeat(np.arange(counts.size), counts)
+    want = [comp[e] > 0 and bool((tc[owner == e] == comp[e]).any()) for e in range(counts.size)]
+    np.testing.assert_array_equal(out, want)
+    assert not out[1]  # no targets, nothing to reach
