@@ -147,9 +147,12 @@ class _BatchedFieldPursuer:
         groups = lags[:1] if lags.size and (lags == lags[0]).all() else np.unique(lags)
         for n in groups:
             group = run & (steps == n)
-            self.field.step_copies(
-                n * sim.config.dt, [t if g else None for t, g in zip(targets, group, strict=True)]
-            )
+            picked = np.where(group, counts, 0)
+            if every:
+                centres = stacked[group].reshape(-1, 2)
+            else:
+                centres = _concat([t for t, g in zip(targets, group, strict=True) if g])
+            self.field._step_packed(n * sim.config.dt, centres, picked, group)
             self.last_dt[group] = n * sim.config.dt
         self.last_step[advance] = sim.batch_step_count[advance]
         # FieldPursuer._decide, per copy: nothing to chase -> stand still

@@ -331,9 +331,16 @@ class TimeSteppedField(PotentialField):
         run = np.array([t is not None for t in targets], dtype=bool)
         counts = np.array([0 if t is None else len(t) for t in targets], dtype=np.int64)
         live = [t for t in targets if t is not None]
-        centres = np.concatenate(live).astype(float, copy=False) if live else np.zeros((0, 2))
+        centres = np.concatenate(live) if live else np.zeros((0, 2))
+        self._step_packed(dt, centres, counts, run)
+
+    def _step_packed(
+        self, dt: float, centres: np.ndarray, counts: np.ndarray, run: np.ndarray
+    ) -> None:
+        """:meth:`step_copies` with the targets packed: copy ``e`` (where ``run[e]``) has
+        the next ``counts[e]`` rows of ``centres`` ``(M, 2)``, the others none."""
         ptr, disc, w = batch_disc_weights(
-            np.ascontiguousarray(centres), counts, float(self.target_radius),
+            np.ascontiguousarray(centres, dtype=float), counts, float(self.target_radius),
             self.workspace.cell_size, self._unknown,
         )  # fmt: skip
         self._advance(dt, ptr, disc, w, run)
