@@ -156,18 +156,43 @@ def gram(idx, val, lens, slots, mark):
 def capacitance_solve(idx, val, lens, slots, mark, w, kappa, C, n):
     """The rim system of :mod:`~pursuit_env.fields.harmonic` and its field, fused:
     ``(diag((1 - w) / w) + kappa G_SS) y = kappa C 1``, then ``x = sum_j y_j z_j``."""
+    y, x, ok = _capacitance(idx, val, lens, slots, mark, w, kappa, C, n)
+    if not ok:
+        raise ValueError(_NOT_SPD)
+    return y, x
+
+
+@numba.njit(**_JIT)
+def _capacitance(idx, val, lens, slots, mark, w, kappa, C, n):
+    """:func:`capacitance_solve` returning ``(y, x, ok)`` instead of raising (``ok``
+    False: the system is not positive definite; ``y`` and ``x`` are then empty)."""
     lhs = kappa * gram(idx, val, lens, slots, mark)
     rhs = np.empty(slots.size)
     for i in range(slots.size):
         lhs[i, i] += (1.0 - w[i]) / w[i]
         rhs[i] = kappa * C
-    y = spd_solve(lhs, rhs)
-    return y, combine_paths(idx, val, lens, slots, y, n)
+    y, ok = _cholesky_solve(lhs, rhs)
+    if not ok:
+        return y, np.zeros(0), False
+    return y, combine_paths(idx, val, lens, slots, y, n), True
+
+
+_NOT_SPD = "capacitance matrix is not positive definite"
 
 
 @numba.njit(**_JIT)
 def spd_solve(M, b):
     """Solve the small symmetric positive definite system ``M x = b`` by Cholesky."""
+    x, ok = _cholesky_solve(M, b)
+    if not ok:
+        raise ValueError(_NOT_SPD)
+    return x
+
+
+@numba.njit(**_JIT)
+def _cholesky_solve(M, b):
+    """:func:`spd_solve` returning ``(x, ok)``; ``ok`` False (``x`` empty) when ``M`` is
+    not positive definite."""
     n = b.size
     L = np.zeros((n, n))
     for j in range(n):
@@ -175,7 +200,7 @@ def spd_solve(M, b):
         for k in range(j):
             s -= L[j, k] * L[j, k]
         if not s > 0.0:
-            raise ValueError("capacitance matrix is not positive definite")
+            return np.zeros(0), False
         L[j, j] = np.sqrt(s)
         for i in range(j + 1, n):
             s = M[i, j]
@@ -193,7 +218,7 @@ def spd_solve(M, b):
         for k in range(i + 1, n):
             s -= L[k, i] * x[k]
         x[i] = s / L[i, i]
-    return x
+    return x, True
 
 
 @numba.njit(**_JIT)
@@ -235,15 +260,17 @@ def _lookup_capacitance(unknowns, slot_of, owner, stamp, clock, filled, pos, run
                         rdiag, scratch, idx, val, lens, mark, w, kappa, C):  # fmt: skip
     """:func:`_lookup` then :func:`capacitance_solve`, in one call.
 
-    Returns ``(y, x, filled, hits, misses)`` (``hits = -1``: an unknown out of range)."""
+    Returns ``(y, x, ok, filled, hits, misses)`` (``hits = -1``: an unknown out of range;
+    ``ok`` False: not positive definite). It never raises, so the caller books the
+    lookup's changes to the cache before it reports a failed solve."""
     slots, filled, hits, misses = _lookup(
         unknowns, slot_of, owner, stamp, clock, filled, pos, runs, parent, rdiag, scratch,
         idx, val, lens,
     )  # fmt: skip
     if hits < 0:
-        return np.zeros(0), np.zeros(0), filled, hits, misses
-    y, x = capacitance_solve(idx, val, lens, slots, mark, w, kappa, C, rdiag.size)
-    return y, x, filled, hits, misses
+        return np.zeros(0), np.zeros(0), True, filled, hits, misses
+    y, x, ok = _capacitance(idx, val, lens, slots, mark, w, kappa, C, rdiag.size)
+    return y, x, ok, filled, hits, misses
 
 
 @numba.njit(**_JIT)
@@ -295,6 +322,8 @@ class LDLFactor:
         Position of each unknown in the factor's order.
     height : int
         Longest root path of the elimination tree (the most non-zeros of one ``z_j``).
+    runs : tuple of arrays
+        The entries of ``L`` cut into chains for the forward solves (see :meth:`_runs`).
     """
 
     def __init__(self, A: sp.spmatrix) -> None:
@@ -346,6 +375,9 @@ class LDLFactor:
         ``rev[run_q[c]:run_q[c] + run_len[c]]``.
         """
         indptr, nnz = self.indptr, self.data.size
+        if nnz == 0:  # no off-diagonal entry (0 or 1 unknown, or only isolated cells)
+            none = np.zeros(0, dtype=np.int64)
+            return (depth, np.zeros(self.n + 1, dtype=np.int64), none, none, none, np.zeros(0))
         row_depth = depth[self.indices]
         cut = np.zeros(nnz, dtype=bool)
         cut[1:] = np.diff(row_depth) < -(CHAIN_GAP + 1)
@@ -490,13 +522,15 @@ class GreenCache:
         """``y`` of the capacitance system over ``unknowns`` (weights ``w``) and ``x``."""
         unknowns = self._check(unknowns)
         f = self.factor
-        y, x, filled, hits, misses = _lookup_capacitance(
+        y, x, ok, filled, hits, misses = _lookup_capacitance(
             unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1, self._filled,
             f.pos, f.runs, f.parent, f.rdiag, f._scratch,
             self.idx, self.val, self.lens, self._mark, np.asarray(w, float), float(kappa),
             float(C),
         )  # fmt: skip
-        self._count(unknowns, filled, hits, misses)
+        self._count(unknowns, filled, hits, misses)  # the lookup's changes, even if it fails
+        if not ok:
+            raise ValueError(_NOT_SPD)
         return y, x
 
     def combine(self, unknowns: np.ndarray, y: np.ndarray) -> np.ndarray:

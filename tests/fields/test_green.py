@@ -10,7 +10,7 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from pursuit_env.fields import HarmonicField, harmonic_direct
+from pursuit_env.fields import HarmonicField, WaveField, harmonic_direct
 from pursuit_env.fields import harmonic as harmonic_mod
 from pursuit_env.fields.green import CHAIN_GAP, GreenCache, LDLFactor
 from pursuit_env.fields.harmonic import build_operator
@@ -457,3 +457,40 @@ def test_sparse_and_dense_point_reads_agree(boundary, monkeypatch):
         assert np.all(got[3:8] == 0.0)
         assert calls == {"read_cells": 9, "expand": 1}
     np.testing.assert_allclose(f.u.ravel()[free], f._u_at(free), rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("grid", ["###\n#.#\n###", "####\n#..#\n####", "#####\n#.#.#\n#####"])
+def test_factors_without_off_diagonal_entries(grid):
+    """One or two unknowns, or isolated cells: no chains, and the paths still solve."""
+    ws = Workspace.from_ascii(grid, cell_size=1.0)
+    A, _, _, _ = build_operator(ws, "dirichlet", None, 0.0)
+    F = LDLFactor(A)
+    idx, val, lens = all_paths(F)
+    dense = np.linalg.inv(A.toarray())
+    for j in range(F.n):  # z_j . z_j = G_jj
+        np.testing.assert_allclose(val[j, : lens[j]] @ val[j, : lens[j]], dense[j, j], rtol=1e-14)
+    f = HarmonicField(ws).reset([1.5, 1.5])
+    assert np.isfinite(f.u).all() and f.reachable([[1.5, 1.5]])[0]
+
+
+def test_bvp2_start_in_a_one_cell_pocket():
+    """Only the start's component carries unknowns: here none, and the field says so."""
+    ws = Workspace.from_ascii("#######\n#.#...#\n#######", cell_size=1.0)
+    for cls in (HarmonicField, WaveField):
+        f = cls(ws, boundary="neumann").reset([4.5, 1.5], start=[1.5, 1.5])
+        assert not f.reachable([[1.5, 1.5]])[0]
+        assert np.isfinite(f.value([[1.5, 1.5], [4.5, 1.5]])).all()
+
+
+def test_a_failed_capacitance_solve_leaves_the_cache_consistent():
+    """The lookup's slots are booked before the solve reports failure."""
+    _, F, _, _, Ainv = problem("maze-dirichlet")
+    cache = GreenCache(F, max_bytes=0, min_columns=8)
+    with pytest.raises(ValueError, match="not positive definite"):
+        cache.capacitance(np.array([1, 2, 3]), np.full(3, -1e-3), harmonic_mod.KAPPA, 1.0)
+    full_idx, full_val, full_lens = all_paths(F)
+    for u in (10, 20, 1, 30, 40, 2):
+        s = cache.slots(np.array([u]))[0]
+        m = full_lens[u]
+        np.testing.assert_array_equal(cache.idx[s, :m], full_idx[u, :m])
+        np.testing.assert_array_equal(cache.val[s, :m], full_val[u, :m])
