@@ -99,9 +99,10 @@ def explicit_substeps(U, U_old, spare, off, deg, d, nx, n, a, b, c, disc, w, C):
     cut-off components). A pass computes every cell of rows 1 .. ny-2; off the unknowns
     the result is exactly 0 wherever the cell and its four neighbours are 0, so only the
     cells listed in ``off``, those with an unknown neighbour, are set back to 0 after it
-    (cheaper than masking every cell). The outer ring of the grid is blocked and never
-    written. ``deg`` is the diagonal of ``A``
-    on the grid and ``d`` the same or its uniform value (see :func:`_stencil_pass`).
+    (cheaper than masking every cell). The grid's first and last rows are blocked and
+    never written; its first and last columns are blocked and reset with the rest of
+    ``off``. ``deg`` is the diagonal of ``A`` on the grid and ``d`` the same or its
+    uniform value (see :func:`_stencil_pass`).
     Diffusion is ``a = 1, b = 0``; the damped leapfrog ``a = 2 / (1 + g)``,
     ``b = -(1 - g) / (1 + g)``. The only implementation of the stencil.
 
@@ -214,7 +215,8 @@ class TimeSteppedField(PotentialField):
     """Base of the explicit fields: substep control, the state arrays, projection.
 
     Subclasses define :attr:`stability_limit` (the largest stable substep in seconds at
-    ``cfl = 1``) and :meth:`_substep`.
+    ``cfl = 1``), :meth:`_coefficients` (the substep's ``a, b, c``) and, to have the plan
+    kept between steps, :meth:`_plan_key`.
     """
 
     def __init__(
@@ -326,11 +328,11 @@ class TimeSteppedField(PotentialField):
         self._start_copy(e, self._check_targets(targets), self._check_start(start))
 
     def step_copies(self, dt: float, targets: list[np.ndarray | None]) -> None:
-        """Advance copy ``e`` by ``dt`` with its targets ``targets[e]`` ``(k, 2)`` (free
-        points, not checked again), or leave it as it is where ``targets[e]`` is None."""
+        """Advance copy ``e`` by ``dt`` with its targets ``targets[e]`` ``(k, 2)`` or ``(2,)``
+        (free points, not checked again), or leave it as it is where ``targets[e]`` is None."""
         run = np.array([t is not None for t in targets], dtype=bool)
         counts = np.array([0 if t is None else len(t) for t in targets], dtype=np.int64)
-        live = [t for t in targets if t is not None]
+        live = [np.reshape(t, (-1, 2)) for t in targets if t is not None]
         centres = np.concatenate(live) if live else np.zeros((0, 2))
         self._step_packed(dt, centres, counts, run)
 
@@ -420,18 +422,12 @@ class TimeSteppedField(PotentialField):
                 self.workspace.shape[1], n, a, b, c, ptr, disc, w, float(self.C),
             )  # fmt: skip
             return
-        disc, w = self._sink(self._unknown)
-        self._advance(dt, np.array([0, disc.size], dtype=np.int64), disc, w, np.ones(1, dtype=bool))
-
-    def _step_copies(
-        self, dt: float, sinks: list[tuple[np.ndarray, np.ndarray]], run: np.ndarray
-    ) -> None:
-        """Advance the copies with ``run`` by ``dt``; ``sinks[e]`` = copy ``e``'s disc cells
-        and weights (:func:`~pursuit_env.fields.operators.disc_weights`)."""
-        ptr = np.zeros(len(sinks) + 1, dtype=np.int64)
-        ptr[1:] = np.cumsum([f.size for f, _ in sinks])
-        disc = np.concatenate([f for f, _ in sinks]) if sinks else np.zeros(0, np.intp)
-        w = np.concatenate([w for _, w in sinks]) if sinks else np.zeros(0)
+        disc, w = self._sink(self._unknown)  # several copies: step copy 0 alone
+        B = self._S.shape[0]
+        ptr = np.full(B + 1, disc.size, dtype=np.int64)
+        ptr[0] = 0
+        run = np.zeros(B, dtype=bool)
+        run[0] = True
         self._advance(dt, ptr, disc, w, run)
 
     def _advance(

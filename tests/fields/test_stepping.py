@@ -206,3 +206,33 @@ def test_a_step_of_one_copy_equals_the_batched_step():
         g._last_dt = 0.05
         assert np.array_equal(f.u, g.u)
         assert np.array_equal(f._S, g._S) and np.array_equal(f._roles, g._roles)
+
+
+def test_single_field_methods_act_on_copy_0_of_many():
+    """After make_copies(B), step() advances copy 0 alone, as a field of one copy would."""
+    ws = make_map("cluttered")
+    t = ws.random_free_points(np.random.default_rng(6), 4)
+    many, one = WaveField(ws).reset(t[0]), WaveField(ws).reset(t[0])
+    many.make_copies(3)
+    for e in range(3):
+        many.start_copy(e, t[e][None])
+    others = many._S[1:].copy()
+    for k in (1, 2, 3):
+        many.step(0.1, t[k])
+        one.step(0.1, t[k])
+        np.testing.assert_array_equal(many.u, one.u)
+        np.testing.assert_array_equal(many._S[1:], others)  # the other copies did not move
+
+
+def test_step_copies_takes_points_or_point_arrays():
+    ws = make_map("cluttered")
+    t = ws.random_free_points(np.random.default_rng(7), 3)
+    a, b = WaveField(ws).reset(t[0]), WaveField(ws).reset(t[0])
+    for f in (a, b):
+        f.make_copies(2)
+        f.start_copy(0, t[0][None])
+        f.start_copy(1, t[1][None])
+    a.step_copies(0.1, [t[2], None])
+    b.step_copies(0.1, [t[2][None], None])
+    np.testing.assert_array_equal(a._S, b._S)
+    assert not np.array_equal(a._S[0], b._S[1])
