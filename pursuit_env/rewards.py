@@ -42,6 +42,7 @@ def step_rewards(
         uncaptured_before.ndim == 2
         and uncaptured_before.shape[1] <= kernels.SEQUENTIAL_SUM
         and newly_captured.dtype == bool
+        and uncaptured_before.dtype == bool
     ):  # the env's case: one compiled loop, the same operations
         out = np.empty((uncaptured_before.shape[0], cfg.n_pursuers + uncaptured_before.shape[1]))
         kernels.step_rewards(

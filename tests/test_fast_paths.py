@@ -166,3 +166,14 @@ def test_batch_reachable_equals_the_component_formula():
     want = [comp[e] > 0 and bool((tc[owner == e] == comp[e]).any()) for e in range(counts.size)]
     np.testing.assert_array_equal(out, want)
     assert not out[1]  # no targets, nothing to reach
+
+
+def test_step_rewards_with_integer_flags_take_the_numpy_path():
+    """Only bool flags take the kernel; other dtypes weigh the terms as numpy does."""
+    cfg = EnvConfig(n_pursuers=1, n_evaders=2, distance_shaping=1.0)
+    before = np.array([[2, 1]])  # not flags: numpy multiplies by the values
+    caught = np.zeros((1, 2), dtype=bool)
+    d0, d1 = np.array([[3.0, 2.0]]), np.array([[2.0, 1.0]])
+    got = step_rewards(cfg, before, caught, d0, d1)
+    np.testing.assert_array_equal(got, step_rewards(cfg, before.astype(float), caught, d0, d1))
+    assert not np.array_equal(got, step_rewards(cfg, before > 0, caught, d0, d1))
