@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from agents.controllers import NORM_GUARD, normalise
-from pursuit_env import pursuit_evasion_v0
+from pursuit_env import kernels, pursuit_evasion_v0
 from pursuit_env.config import EnvConfig
 from pursuit_env.fields import HarmonicField
 from pursuit_env.fields.harmonic import rim_of_disc
@@ -50,9 +50,10 @@ def test_finish_action_equals_the_numpy_formula_bit_for_bit():
         assert not finish_action(np.array(bad), out)
 
 
-@pytest.mark.parametrize("n_e", [1, 2, 3, 7, 8, 9])
+@pytest.mark.parametrize("n_e", [1, 2, 3, 6, 7])  # above SEQUENTIAL_SUM numpy runs both
 @pytest.mark.parametrize("shaping", [0.0, 0.5, 2.0])
 def test_step_rewards_kernel_equals_numpy(n_e, shaping):
+    assert n_e <= kernels.SEQUENTIAL_SUM  # the batch of 200 takes the kernel
     cfg = EnvConfig.from_kwargs(
         n_pursuers=3, n_evaders=n_e, distance_shaping=shaping, reward_alive=0.7
     )

@@ -278,10 +278,13 @@ def _read_cells(cells, index, x, slot_of, owner, stamp, clock, filled, pos, runs
                 rdiag, scratch, idx, val, lens):  # fmt: skip
     """``U`` at grid cells ``cells``: 0 where ``index[cell] < 0`` (not an unknown), else
     :func:`dot_paths` of the unknown's vector with ``x`` (looked up as :func:`_lookup`
-    does, over the unknowns in the order of ``cells``). Returns ``(U, filled, hits, misses)``."""
+    does, over the unknowns in the order of ``cells``). Returns ``(U, filled, hits, misses)``
+    (``hits = -2``, nothing changed: a cell outside ``[0, index.size)``)."""
     out = np.zeros(cells.size)
     m = 0
     for t in range(cells.size):
+        if not 0 <= cells[t] < index.size:
+            return out, filled, -2, 0
         if index[cells[t]] >= 0:
             m += 1
     unknowns = np.empty(m, dtype=np.intp)
@@ -552,11 +555,17 @@ class GreenCache:
             out[j >= 0] = self.read(j[j >= 0], x)
             return out
         f = self.factor
+        if np.shape(x) != (f.n,):
+            raise ValueError(
+                f"x must have shape ({f.n},) (one value per unknown), got {np.shape(x)}"
+            )
         out, filled, hits, misses = _read_cells(
             np.asarray(cells, dtype=np.intp), index, x, self._slot_of, self._owner, self._stamp,
             self._clock + 1, self._filled, f.pos, f.runs, f.parent, f.rdiag, f._scratch,
             self.idx, self.val, self.lens,
         )  # fmt: skip
+        if hits == -2:
+            raise ValueError(f"cells must lie in [0, {np.size(index)}), got {cells}")
         if hits < 0:
             raise ValueError(f"index maps cells to unknowns outside [0, {f.n})")
         self._count(cells, filled, hits, misses)

@@ -386,6 +386,11 @@ def test_unknowns_out_of_range_raise_and_change_nothing():
     index = np.array([0, -1, F.n])
     with pytest.raises(ValueError, match="outside"):
         c.read_cells(np.array([0, 1, 2]), index, np.zeros(F.n))
+    for cells in (np.array([0, 3]), np.array([-1, 0])):  # outside the index itself
+        with pytest.raises(ValueError, match=r"cells must lie in \[0, 3\)"):
+            c.read_cells(cells, index, np.zeros(F.n))
+    with pytest.raises(ValueError, match="x must have shape"):
+        c.read_cells(np.array([0]), index, np.zeros(F.n - 1))
     assert (c.hits, c.misses, c._clock, c._filled) == before[:4]
     assert np.array_equal(c._owner, before[4])
     got = c.read_cells(np.array([1, 0]), index, np.ones(F.n))
