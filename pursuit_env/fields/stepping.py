@@ -331,9 +331,9 @@ class TimeSteppedField(PotentialField):
         """Advance copy ``e`` by ``dt`` with its targets ``targets[e]`` ``(k, 2)`` or ``(2,)``
         (free points, not checked again), or leave it as it is where ``targets[e]`` is None."""
         run = np.array([t is not None for t in targets], dtype=bool)
-        counts = np.array([0 if t is None else len(t) for t in targets], dtype=np.int64)
-        live = [np.reshape(t, (-1, 2)) for t in targets if t is not None]
-        centres = np.concatenate(live) if live else np.zeros((0, 2))
+        points = [np.zeros((0, 2)) if t is None else np.reshape(t, (-1, 2)) for t in targets]
+        counts = np.array([len(p) for p in points], dtype=np.int64)
+        centres = np.concatenate(points) if points else np.zeros((0, 2))
         self._step_packed(dt, centres, counts, run)
 
     def _step_packed(

@@ -232,7 +232,10 @@ def test_step_copies_takes_points_or_point_arrays():
         f.make_copies(2)
         f.start_copy(0, t[0][None])
         f.start_copy(1, t[1][None])
-    a.step_copies(0.1, [t[2], None])
-    b.step_copies(0.1, [t[2][None], None])
+    a.step_copies(0.1, [t[2], t[1]])  # (2,) points
+    b.step_copies(0.1, [t[2][None], t[1][None]])  # (1, 2) arrays
     np.testing.assert_array_equal(a._S, b._S)
+    c = WaveField(ws).reset(t[0])
+    c.step(0.1, t[2])
+    np.testing.assert_array_equal(a._S[0], c._S[0])  # copy 0 took its one target
     assert not np.array_equal(a._S[0], b._S[1])
