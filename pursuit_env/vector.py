@@ -131,9 +131,8 @@ class _BatchedFieldPursuer:
         sim = self.sim
         B = sim.batch
         every = sim.batch_active[:, self._opp].all()
-        if every:  # every evader on: one copy, a view per env
+        if every:  # every evader on: the targets of all copies in one array
             stacked = sim.batch_positions[:, self._opp].copy()
-            targets = list(stacked)
             counts = np.full(B, stacked.shape[1], dtype=np.int64)
         else:
             targets = [self._targets(e) for e in range(B)]
