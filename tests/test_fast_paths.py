@@ -38,8 +38,8 @@ def test_finish_action_equals_the_numpy_formula_bit_for_bit():
     rng = np.random.default_rng(1)
     a = rng.standard_normal((20_000, 2)) * np.exp(rng.uniform(-30, 30, (20_000, 2)))
     a[:6] = [[0.0, 0.0], [0.6, 0.8], [1.0, 1e-17], [-1.0, 0.0], [1e308, 1e308], [3e-39, 0.0]]
-    unit = a / np.hypot(a[:, :1], a[:, 1:])
-    a[6:1000] = unit[6:1000]  # on the rim, where |a| rounds to either side of 1
+    rim = a[6:1000]
+    a[6:1000] = rim / np.hypot(rim[:, :1], rim[:, 1:])  # on the rim: |a| rounds either side of 1
     out = np.empty(2, dtype=np.float32)
     for row in a:
         n = float(np.hypot(*row.tolist()))
