@@ -5,8 +5,10 @@ Sections (each measured in this one run, so load on the machine hits both sides)
 1. The env: ``pursuit_evasion_v0`` on the cluttered 128 x 128 map at the defaults
    (dt 0.1 s, wave speed 10 m/s, damping 12/s), WavePursuer against HarmonicEvader, both
    scripted, every field they read updated every step and observations built; against
-   PettingZoo peers with no PDE under random actions: mpe2 ``simple_tag_v3`` (1 adversary,
-   1 good agent) and SISL ``pursuit_v5`` (defaults). Peers need ``pip install -e '.[bench]'``.
+   PettingZoo peers with no PDE under random actions: mpe2 ``simple_tag_v4`` (1 adversary,
+   1 good agent; ``_v3`` before mpe2 1.2) and SISL ``pursuit_v6`` (defaults; ``_v5`` before
+   PettingZoo 1.28), each labelled with its installed version. Peers need
+   ``pip install -e '.[bench]'``; one that is missing or whose API changed gets one line.
 2. The batched env: ``BatchedPursuitEnv`` (learner evader_0 against WavePursuer) at
    B = 1, 8, 64 against one ``SingleAgentEnv``, in env steps per second.
 3. Training: stable-baselines3 PPO frames per second on the batched env against
@@ -23,6 +25,7 @@ Run:  python scripts/bench_speed.py [--quick] [--no-train]
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import resource
 import statistics
@@ -98,25 +101,54 @@ def peer_steps_per_second(make: Callable[[], object], steps: int) -> float:
     return done / (time.perf_counter() - t0)
 
 
-def peers() -> dict[str, Callable[[], object]]:
-    out = {}
-    try:
-        from mpe2 import simple_tag_v3
+#: The peers: (label, distribution, module, env modules newest first, kwargs). Peers rename
+#: their envs on API changes (pursuit_v5 -> v6 in PettingZoo 1.28, simple_tag_v3 -> v4 in
+#: mpe2 1.2); the older names stay as fallbacks for older installs.
+PEERS = (
+    ("mpe2 simple_tag (1 adversary, 1 good)", "mpe2", "mpe2", ("simple_tag_v4", "simple_tag_v3"),
+     {"num_good": 1, "num_adversaries": 1, "continuous_actions": True}),
+    ("SISL pursuit (defaults)", "pettingzoo", "pettingzoo.sisl", ("pursuit_v6", "pursuit_v5"), {}),
+)  # fmt: skip
 
-        out["mpe2 simple_tag_v3 (1 adversary, 1 good)"] = lambda: simple_tag_v3.parallel_env(
-            num_good=1, num_adversaries=1, continuous_actions=True
-        )
-    except ImportError:
-        pass
-    try:
-        with warnings.catch_warnings():  # pettingzoo's own deprecation notice on import
-            warnings.simplefilter("ignore", DeprecationWarning)
-            from pettingzoo.sisl import pursuit_v5
 
-        out["SISL pursuit_v5 (defaults)"] = pursuit_v5.parallel_env
-    except ImportError:
-        pass
-    return out
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text[:160]}"
+
+
+def peers() -> tuple[dict[str, Callable[[], object]], list[str]]:
+    """The installed peers' env factories, and one line per peer that could not be used.
+
+    Each factory is built and reset once here, so a peer whose API changed is reported in
+    one line (``notes``) instead of failing inside the timing loop.
+    """
+    import importlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    out: dict[str, Callable[[], object]] = {}
+    notes: list[str] = []
+    for label, dist, package, names, kwargs in PEERS:
+        try:
+            ver = version(dist)
+        except PackageNotFoundError:
+            notes.append(f"{label}: not installed (pip install -e '.[bench]')")
+            continue
+        errors = []
+        for name in names:
+            try:
+                with warnings.catch_warnings():  # peers' own deprecation notices on import
+                    warnings.simplefilter("ignore")
+                    module = importlib.import_module(f"{package}.{name}")
+                    make = functools.partial(module.parallel_env, **kwargs)
+                    make().reset(seed=0)  # the API we time: parallel_env(**kwargs), reset, step
+            except Exception as exc:  # a peer's import or API failure, told in one line
+                errors.append(f"{name}: {_one_line(exc)}")
+                continue
+            out[f"{package}.{name} ({dist} {ver})"] = make
+            break
+        else:
+            notes.append(f"{label} ({dist} {ver}) unusable: " + "; ".join(errors))
+    return out, notes
 
 
 # ------------------------------------------------------------------ 2-3. batching, training
@@ -303,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     emit("## 1. The env: WavePursuer vs HarmonicEvader, cluttered 128^2, defaults\n")
     from pursuit_env import pursuit_evasion_v0
 
-    found = peers()
+    found, peer_notes = peers()
     rounds = 1 if q else 3
     emit(f"Medians of {rounds} rounds; each round runs every env once, in turn, so a change in "
          "the machine's load falls on all of them.\n")  # fmt: skip
@@ -315,9 +347,16 @@ def main(argv: list[str] | None = None) -> int:
         runs.setdefault("random", []).append(
             peer_steps_per_second(pursuit_evasion_v0.parallel_env, steps)
         )
-        for name, make in found.items():
+        for name, make in list(found.items()):
             n = steps if "tag" in name else max(steps // 10, 50)
-            runs.setdefault(name, []).append(peer_steps_per_second(make, n))
+            try:
+                sps_peer = peer_steps_per_second(make, n)
+            except Exception as exc:  # a peer's API changed mid-run: one line, not a traceback
+                peer_notes.append(f"{name} failed while stepping: {_one_line(exc)}")
+                del found[name]
+                runs.pop(name, None)
+                continue
+            runs.setdefault(name, []).append(sps_peer)
     med = {k: statistics.median(v) for k, v in runs.items()}
     ours = med["ours"]
 
@@ -335,8 +374,8 @@ def main(argv: list[str] | None = None) -> int:
         emit(
             f"| {name}, random actions | {med[name]:,.0f} | {spread(name)} | {ours / med[name]:.2f} |"
         )
-    if not found:
-        emit("| peers not installed: pip install -e '.[bench]' | | | |")
+    for note in peer_notes:
+        emit(f"\nPeer not measured: {note}")
 
     emit("\n## 2. Batched env (learner evader_0 vs WavePursuer), env steps/s\n")
     single = single_agent_steps_per_second(steps)

@@ -46,6 +46,38 @@ def test_bench_speed_quick_prints_ratios(capsys):
     assert "Peak resident set" in out
 
 
+def test_bench_speed_peers_fall_back_to_older_names_and_report_api_changes(monkeypatch):
+    """A renamed peer env is found under its older name; a broken one costs one line."""
+    import types
+
+    mod = load_script("bench_speed")
+
+    class Env:
+        def reset(self, seed=None):
+            return {}, {}
+
+    def changed_api(**kwargs):
+        raise TypeError("parallel_env() got an unexpected keyword argument 'num_good'\nmore")
+
+    pkg = types.ModuleType("fakepeer")
+    pkg.__path__ = []
+    new, old = types.ModuleType("fakepeer.tag_v2"), types.ModuleType("fakepeer.tag_v1")
+    new.parallel_env, old.parallel_env = changed_api, lambda **kw: Env()
+    for m in (pkg, new, old):
+        monkeypatch.setitem(sys.modules, m.__name__, m)
+    monkeypatch.setattr(mod, "PEERS", (
+        ("renamed", "numpy", "fakepeer", ("tag_v2", "tag_v1"), {"num_good": 1}),
+        ("broken", "numpy", "fakepeer", ("tag_v2",), {"num_good": 1}),
+        ("absent", "no-such-distribution-xyz", "fakepeer", ("tag_v1",), {}),
+    ))  # fmt: skip
+    found, notes = mod.peers()
+    assert [name.split(" ")[0] for name in found] == ["fakepeer.tag_v1"]  # v2 failed, v1 used
+    assert "(numpy " in next(iter(found))  # the peer's version is in its label
+    assert len(notes) == 2 and all("\n" not in n for n in notes)
+    assert notes[0].startswith("broken (numpy ") and "TypeError: parallel_env()" in notes[0]
+    assert notes[1].startswith("absent: not installed")
+
+
 def test_profile_step_splits_the_step_into_kernels_and_python(capsys):
     import numba
 
@@ -73,9 +105,28 @@ def test_readme_quick_start_matches_ci():
     quick = blocks[:2]
     assert quick[0].endswith("python scripts/field_demo.py") or "demo.py" in quick[0]
     assert quick[1].endswith("python -m pytest")
-    assert "pip install torch==2.13.0" in quick[1] and "torch==2.13.0" in ci
-    assert 'pip install -q -e ".[viz,train,dev]"' in ci and '".[viz,train,dev]"' in quick[1]
+    # Both commands and CI install the same locked set, torch first.
+    for cmd in quick:
+        assert "pip install torch==2.13.0 -c .ci/lock.txt" in cmd
+        assert 'pip install -e ".[viz,train,dev]" -c .ci/lock.txt' in cmd
+    assert "pip install -q torch==2.13.0 -c .ci/lock.txt" in ci
+    assert 'pip install -q -e ".[viz,train,dev]" -c .ci/lock.txt' in ci
     assert ci.rstrip().endswith("python -m pytest")
+
+
+def test_locks_pin_every_package_but_torch():
+    """The committed locks are complete pins of the tested set, and torch stays out of them."""
+    torch_pin = (ROOT / ".ci" / "torch.txt").read_text().split()
+    assert torch_pin == ["torch==2.13.0"]
+    for name in ("lock.txt", "lock-ray.txt"):
+        lines = (ROOT / ".ci" / name).read_text().splitlines()
+        reqs = [ln for ln in lines if ln and not ln.startswith((" ", "#"))]
+        assert len(reqs) > 20 and all(re.fullmatch(r"[A-Za-z0-9._-]+==[^\s]+", r) for r in reqs)
+        names = {r.split("==")[0].lower() for r in reqs}
+        assert {"numpy", "scipy", "numba", "gymnasium", "pettingzoo"} <= names
+        assert "torch" not in names and not any(n.startswith("nvidia") for n in names)
+    ray = (ROOT / ".ci" / "lock-ray.txt").read_text()
+    assert re.search(r"^ray==", ray, flags=re.M)
 
 
 def test_demo_prints_outcome_and_writes_png_and_gif(tmp_path, capsys):
