@@ -12,6 +12,19 @@ The algorithm comes from the JSON written next to the model by
 ``scripts/train_evader.py`` (``model.zip`` -> ``model.json``, key ``"algo"``); without one,
 PPO and then SAC are tried. stable-baselines3 (and so torch) is imported only when a model
 is loaded, so ``import agents`` stays light.
+
+**The observation layout is checked at every reset.** Two envs can give observations of
+the same shape whose entries mean other things: the 8-ray 1v1 model's 24 entries are also
+the shape of ``n_rays=5, observe_field=True`` (the last three rays become field entries)
+and of ``n_pursuers=2, n_rays=3``. So ``reset`` compares the env's :data:`LAYOUT_KEYS`
+with the ``env_config`` the model's JSON records and raises a ``ValueError`` naming each
+key that differs, with both values. ``check_layout=False`` (also
+``LearnedPolicy:path=...,check_layout=false`` in a spec) plays anyway, with only the
+shape checked. What the JSON does not record cannot be checked: a model without a JSON,
+or whose JSON has no ``env_config``, is checked by shape alone, as before; a key missing
+from ``env_config`` is left unchecked and listed in ``unchecked_layout_keys``, except
+``observe_field``, which follows from the recorded ``observation_shape`` and the other
+keys (JSON written before the setting existed, such as the shipped model's).
 """
 
 from __future__ import annotations
@@ -23,13 +36,25 @@ from typing import Any
 
 import numpy as np
 
+from pursuit_env.config import EnvConfig
+from pursuit_env.observations import observation_size
 from pursuit_env.sim import SimView
 
 from .base import Policy
 
-__all__ = ["LearnedPolicy", "load_model"]
+__all__ = ["LAYOUT_KEYS", "LearnedPolicy", "load_model"]
 
 ALGOS = ("ppo", "sac")
+
+#: The env settings that fix what each observation entry means (see
+#: :mod:`pursuit_env.observations`): the team sizes (which rows are agents, and of which
+#: team), ``n_rays`` and ``observe_field`` (which entries are rays, which field features),
+#: ``ray_range`` (the metres a ray entry of 1 stands for) and ``max_cycles`` (the time
+#: remaining entry is ``1 - step / max_cycles``). Not in the list, on purpose: the map and
+#: the speeds, which scale positions (by the map's size) and velocities (by the largest
+#: top speed) but are what evaluation varies (other maps, speed-ratio sweeps), and ``dt``,
+#: which cancels out of the time entry.
+LAYOUT_KEYS = ("n_pursuers", "n_evaders", "n_rays", "ray_range", "observe_field", "max_cycles")
 
 #: Loaded models by (resolved path, mtime, size, algo): a benchmark builds one policy per
 #: episode, and inference never changes a model.
@@ -62,15 +87,98 @@ def config_path(model_path: str | Path) -> Path:
     return Path(model_path).with_suffix(".json")
 
 
+def _kind(x: Any) -> str:
+    """How JSON would call ``x``'s type, for messages: ``"a list"``, ``"null"``, ..."""
+    if x is None:
+        return "null"
+    if isinstance(x, bool):
+        return "a boolean"
+    if isinstance(x, int | float):
+        return "a number"
+    return {str: "a string", list: "a list", dict: "an object"}.get(type(x), type(x).__name__)
+
+
 def read_config(model_path: str | Path) -> dict:
-    """The model's saved training config, or ``{}`` when there is none."""
+    """The model's saved training config, or ``{}`` when there is none.
+
+    Parameters
+    ----------
+    model_path : str or Path
+        The model's ``.zip``; the config is the ``.json`` beside it.
+
+    Returns
+    -------
+    dict
+        The parsed JSON object.
+
+    Raises
+    ------
+    ValueError
+        If the file is not JSON, does not hold a JSON object, or its ``env_config`` is
+        not an object; the message names the file.
+    """
     cp = config_path(model_path)
     if not cp.is_file():
         return {}
     try:
-        return json.loads(cp.read_text())
+        cfg = json.loads(cp.read_text())
     except json.JSONDecodeError as e:
         raise ValueError(f"the model config {cp} is not valid JSON: {e}") from None
+    if not isinstance(cfg, dict):
+        raise ValueError(
+            f"the model config {cp} must hold a JSON object (the training's settings, as "
+            f"scripts/train_evader.py writes them), got {_kind(cfg)}"
+        )
+    env_config = cfg.get("env_config")
+    if env_config is not None and not isinstance(env_config, dict):
+        raise ValueError(
+            f"the model config {cp}: 'env_config' must be a JSON object (the env's "
+            f"settings), got {_kind(env_config)}"
+        )
+    return cfg
+
+
+def recorded_layout(config: dict) -> dict[str, Any]:
+    """The :data:`LAYOUT_KEYS` a model's config records (see the module docstring).
+
+    ``observe_field``, when missing, is inferred from ``observation_shape``: with the team
+    sizes and ``n_rays`` known, the shape leaves 0 (off) or 3 (on) entries for it.
+    """
+    env_config = config.get("env_config") or {}
+    layout = {k: env_config[k] for k in LAYOUT_KEYS if k in env_config}
+    shape = config.get("observation_shape")
+    if "observe_field" not in layout and isinstance(shape, list) and len(shape) == 1:
+        try:
+            n = int(layout["n_pursuers"]) + int(layout["n_evaders"])
+            base = observation_size(n, int(layout["n_rays"]))
+        except (KeyError, TypeError, ValueError):
+            return layout
+        if shape[0] in (base, base + 3):
+            layout["observe_field"] = shape[0] == base + 3
+    return layout
+
+
+def _find_config(env: Any) -> EnvConfig | None:
+    """The :class:`EnvConfig` behind ``env`` (a parallel, AEC, single-agent or batched env)."""
+    todo, seen = [env], set()
+    while todo:
+        obj = todo.pop(0)
+        if obj is None or id(obj) in seen or len(seen) > 32:
+            continue
+        seen.add(id(obj))
+        cfg = getattr(obj, "config", None)
+        if isinstance(cfg, EnvConfig):
+            return cfg
+        todo += [getattr(obj, a, None) for a in ("penv", "sim", "env", "par_env", "unwrapped")]
+    return None
+
+
+def env_layout(env: Any, view: SimView) -> dict[str, Any]:
+    """The env's values of :data:`LAYOUT_KEYS` (team sizes from ``view`` if no config is found)."""
+    cfg = _find_config(env)
+    if cfg is not None:
+        return {k: getattr(cfg, k) for k in LAYOUT_KEYS}
+    return {"n_pursuers": view.n_pursuers, "n_evaders": len(view.agent_ids) - view.n_pursuers}
 
 
 def load_model(path: str | Path, algo: str | None = None, device: str = "cpu") -> tuple[Any, str]:
@@ -114,6 +222,18 @@ class LearnedPolicy(Policy):
         policy's ``rng`` (seeded per episode by the runners), so stochastic play repeats.
     device : str
         Torch device for inference.
+    check_layout : bool
+        At every ``reset``, refuse (``ValueError``) an env whose :data:`LAYOUT_KEYS`
+        differ from those the model's JSON records (default). ``False`` plays anyway: the
+        observation's shape is still checked, but its entries may mean other things than
+        in training.
+
+    Attributes
+    ----------
+    layout : dict
+        The layout keys the model's JSON records (``observe_field`` possibly inferred).
+    unchecked_layout_keys : tuple of str
+        The :data:`LAYOUT_KEYS` the JSON does not record, which ``reset`` cannot check.
     """
 
     team = "any"
@@ -125,9 +245,15 @@ class LearnedPolicy(Policy):
         algo: str | None = None,
         deterministic: bool = True,
         device: str = "cpu",
+        check_layout: bool = True,
     ) -> None:
+        if not isinstance(check_layout, bool | np.bool_):
+            raise ValueError(f"check_layout must be True or False, got {check_layout!r}")
+        self.check_layout = bool(check_layout)
         self.path = _model_path(path)
         self.config = read_config(self.path)
+        self.layout = recorded_layout(self.config)
+        self.unchecked_layout_keys = tuple(k for k in LAYOUT_KEYS if k not in self.layout)
         self.model, self.algo = load_model(self.path, algo=algo, device=device)
         self.deterministic = bool(deterministic)
         space = self.model.observation_space
@@ -138,6 +264,8 @@ class LearnedPolicy(Policy):
         self.params = {"path": str(path), "algo": self.algo}
         if not self.deterministic:
             self.params["deterministic"] = False
+        if not self.check_layout:
+            self.params["check_layout"] = False
         #: The agent id the model was trained as (from the config), e.g. "evader_0".
         self.trained_as = self.config.get("learner")
 
@@ -148,8 +276,12 @@ class LearnedPolicy(Policy):
 
     def _reset(self, view: SimView) -> None:
         space = getattr(self.env, "observation_space", None)
+        shape = None
         if callable(space):  # the PettingZoo env: observation_space(agent)
             shape = tuple(space(self.agent_id).shape)
+        if self.check_layout:
+            self._check_layout(env_layout(self.env, view), shape)
+        if shape is not None:
             self._check_shape(shape, "the env's observation space")
         if self.trained_as is not None:
             trained_p = str(self.trained_as).startswith("pursuer")
@@ -160,12 +292,33 @@ class LearnedPolicy(Policy):
                     stacklevel=3,
                 )
 
+    def _check_layout(self, here: dict[str, Any], shape: tuple | None) -> None:
+        """Raise if a layout key of the env differs from the model's training."""
+        differ = [
+            f"{k} {self.layout[k]!r} in training, {here[k]!r} here"
+            for k in LAYOUT_KEYS
+            if k in self.layout and k in here and self.layout[k] != here[k]
+        ]
+        if not differ:
+            return
+        shapes = ""
+        if shape is not None and tuple(shape) != self.observation_shape:
+            shapes = (
+                f" (observation shape {tuple(shape)} here, {self.observation_shape} in training)"
+            )
+        raise ValueError(
+            f"{self.agent_id} of this env has another observation layout than "
+            f"{self.path.name} was trained on{shapes}: {'; '.join(differ)}. Play it with the "
+            "training's settings, or pass check_layout=False to play anyway (its "
+            "observation entries then mean other things than in training)"
+        )
+
     def _check_shape(self, shape: tuple, what: str) -> None:
         if tuple(shape) != self.observation_shape:
             raise ValueError(
                 f"{what} has shape {tuple(shape)} but {self.path.name} was trained on "
                 f"observations of shape {self.observation_shape}; the env needs the same "
-                "number of agents and n_rays as in training"
+                "number of agents, n_rays and observe_field as in training"
             )
 
     def predict(
@@ -205,4 +358,5 @@ class LearnedPolicy(Policy):
         return self.predict(observation, self.rng)
 
     def __repr__(self) -> str:
-        return f"LearnedPolicy(path={str(self.path)!r}, algo={self.algo!r})"
+        extra = "" if self.check_layout else ", check_layout=False"
+        return f"LearnedPolicy(path={str(self.path)!r}, algo={self.algo!r}{extra})"

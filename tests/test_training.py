@@ -215,13 +215,13 @@ def test_shipped_evader_is_an_opponent_in_the_single_agent_env():
     env = gymnasium.make(
         "PursuitEnv/Pursue-v0",
         map="open",
-        max_cycles=40,
+        max_cycles=300,  # the training's: the time-remaining entry means the same
         opponents="LearnedPolicy",
         opponent_kwargs={"path": str(SHIPPED)},
     )
     obs, _ = env.reset(seed=0)
     start = env.unwrapped.view().positions[1].copy()
-    for _ in range(40):
+    for _ in range(300):
         obs, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
         if term or trunc:
             break
@@ -247,14 +247,14 @@ def test_missing_model_is_a_clear_error(tmp_path):
 
 def test_observation_shape_mismatch_is_a_clear_error():
     pol = agents.LearnedPolicy(SHIPPED)
-    env = pursuit_evasion_v0.parallel_env(map="open", n_rays=4)  # 20 entries, not 24
+    env = pursuit_evasion_v0.parallel_env(map="open", n_rays=4, max_cycles=300)  # 20, not 24
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"shape \(20,\).*\(24,\)"):
+    with pytest.raises(ValueError, match=r"shape \(20,\).*\(24,\).*n_rays 8 in training, 4 here"):
         pol.reset(env, "evader_0")
     with pytest.raises(ValueError, match=r"observation has shape \(25,\)"):
         pol.predict(np.zeros(25, dtype=np.float32))
-    bigger = pursuit_evasion_v0.parallel_env(map="open", n_evaders=2)
-    with pytest.raises(ValueError, match="trained on observations of shape"):
+    bigger = pursuit_evasion_v0.parallel_env(map="open", n_evaders=2, max_cycles=300)
+    with pytest.raises(ValueError, match="n_evaders 1 in training, 2 here"):
         run_episode(bigger, {a: pol for a in ("pursuer_0", "evader_0", "evader_1")}, seed=0)
 
 

@@ -1,0 +1,185 @@
+"""LearnedPolicy: the observation layout of the env against the model's training, its JSON."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import gymnasium
+import pytest
+
+import agents
+import pursuit_env  # noqa: F401 - registers the Gymnasium ids
+from pursuit_env import pursuit_evasion_v0
+from pursuit_env.rollout import run_episode
+
+pytest.importorskip("stable_baselines3")
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "models" / "evader_ppo.zip"
+#: The shipped model's training layout (models/evader_ppo.json).
+TRAINED = {"map": "cluttered", "max_cycles": 300}
+
+
+def shipped_copy(tmp_path: Path, config: object, name: str = "m") -> Path:
+    """The shipped zip at ``tmp_path/<name>.zip`` with ``config`` as its JSON (None: none)."""
+    model = tmp_path / f"{name}.zip"
+    shutil.copy(SHIPPED, model)
+    if config is not None:
+        model.with_suffix(".json").write_text(
+            config if isinstance(config, str) else json.dumps(config)
+        )
+    return model
+
+
+def players(env, pol: agents.LearnedPolicy) -> dict:
+    """``pol`` plays evader_0, PurePursuit every pursuer, RandomEvader the other evaders."""
+    return {
+        a: pol
+        if a == "evader_0"
+        else agents.PurePursuit()
+        if a[0] == "p"
+        else agents.RandomEvader()
+        for a in env.possible_agents
+    }
+
+
+def shipped_config() -> dict:
+    return json.loads(SHIPPED.with_suffix(".json").read_text())
+
+
+# --- item 3: another layout of the same shape is refused -----------------------------------
+
+
+@pytest.mark.parametrize(
+    ("env_kwargs", "differing"),
+    [
+        ({"n_rays": 5, "observe_field": True}, {"n_rays": (8, 5), "observe_field": (False, True)}),
+        ({"n_pursuers": 2, "n_rays": 3}, {"n_pursuers": (1, 2), "n_rays": (8, 3)}),
+        ({"ray_range": 4.0}, {"ray_range": (8.0, 4.0)}),
+        ({"max_cycles": 200}, {"max_cycles": (300, 200)}),
+        ({"n_pursuers": 2, "n_evaders": 2, "n_rays": 3}, None),  # shape (31,): also refused
+    ],
+)
+def test_another_layout_is_refused_naming_each_key(env_kwargs, differing):
+    env = pursuit_evasion_v0.parallel_env(**{**TRAINED, **env_kwargs})
+    pol = agents.LearnedPolicy(SHIPPED)
+    if differing is not None:
+        assert env.observation_space("evader_0").shape == (24,)  # the shape cannot tell
+    with pytest.raises(ValueError, match="observation layout") as err:
+        run_episode(env, players(env, pol), seed=0)
+    msg = str(err.value)
+    assert "evader_ppo.zip" in msg and "check_layout=False" in msg and "\n" not in msg
+    for key, (trained, here) in (differing or {}).items():
+        assert re.search(rf"\b{key} {trained} in training, {here} here", msg), msg
+    agreeing = {"n_pursuers", "n_evaders", "n_rays", "ray_range", "observe_field", "max_cycles"}
+    for key in agreeing - set(differing or {}) - set(env_kwargs):
+        assert f"{key} " not in msg, msg  # only the keys that differ are named
+
+
+def test_the_same_layout_plays_on_any_map_and_at_any_speed():
+    pol = agents.LearnedPolicy(SHIPPED)
+    for kwargs in ({"map": "open"}, {"evader_speed": 0.8}, {"dt": 0.05}):
+        env = pursuit_evasion_v0.parallel_env(**{**TRAINED, "max_cycles": 300, **kwargs})
+        ep = run_episode(env, {"pursuer_0": agents.PurePursuit(), "evader_0": pol}, seed=1)
+        assert len(ep.times) >= 2
+
+
+def test_check_layout_false_plays_anyway_and_keeps_the_shape_check():
+    env = pursuit_evasion_v0.parallel_env(map="open", n_rays=5, observe_field=True, max_cycles=20)
+    pol = agents.LearnedPolicy.load(SHIPPED, check_layout=False)
+    assert "check_layout" in repr(pol)
+    ep = run_episode(env, {"pursuer_0": agents.PurePursuit(), "evader_0": pol}, seed=0)
+    assert 2 <= len(ep.times) <= 21 and not env.agents
+    spec = agents.from_spec(f"LearnedPolicy:path={SHIPPED},check_layout=false")
+    run_episode(env, {"pursuer_0": agents.PurePursuit(), "evader_0": spec}, seed=0)
+    other = pursuit_evasion_v0.parallel_env(map="open", n_rays=4)  # (20,): never playable
+    other.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(20,\).*\(24,\)"):
+        pol.reset(other, "evader_0")
+    with pytest.raises(ValueError, match=r"check_layout must be True or False, got 'no'"):
+        agents.LearnedPolicy(SHIPPED, check_layout="no")
+
+
+def test_layout_is_checked_as_an_opponent_in_the_single_agent_and_batched_envs():
+    kwargs = {"map": "open", "max_cycles": 40, "opponents": "LearnedPolicy"}
+    env = gymnasium.make("PursuitEnv/Pursue-v0", opponent_kwargs={"path": str(SHIPPED)}, **kwargs)
+    with pytest.raises(ValueError, match=r"max_cycles 300 in training, 40 here"):
+        env.reset(seed=0)
+    ok = gymnasium.make(
+        "PursuitEnv/Pursue-v0",
+        opponent_kwargs={"path": str(SHIPPED), "check_layout": False},
+        **kwargs,
+    )
+    ok.reset(seed=0)
+    from pursuit_env.vector import BatchedPursuitEnv
+
+    batched = BatchedPursuitEnv(
+        2, learner="pursuer_0", opponent_kwargs={"path": str(SHIPPED)}, n_rays=7, **kwargs
+    )
+    with pytest.raises(ValueError, match=r"n_rays 8 in training, 7 here"):
+        batched.reset()
+
+
+def test_layout_is_checked_in_the_aec_env():
+    env = pursuit_evasion_v0.env(n_rays=5, observe_field=True, **TRAINED)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"observe_field False in training, True here"):
+        agents.LearnedPolicy(SHIPPED).reset(env, "evader_0")
+
+
+# --- models whose JSON lacks a layout key ---------------------------------------------------
+
+
+def test_observe_field_is_inferred_from_the_recorded_shape(tmp_path):
+    """The shipped JSON predates observe_field: 24 = 6 + 5 * 2 + 8 says it was off."""
+    assert "observe_field" not in shipped_config()["env_config"]
+    pol = agents.LearnedPolicy(SHIPPED)
+    assert pol.layout["observe_field"] is False and pol.unchecked_layout_keys == ()
+
+
+def test_keys_the_json_does_not_record_are_not_checked_and_are_listed(tmp_path):
+    cfg = shipped_config()
+    del cfg["env_config"]["max_cycles"], cfg["env_config"]["ray_range"]
+    pol = agents.LearnedPolicy(shipped_copy(tmp_path, cfg))
+    assert pol.unchecked_layout_keys == ("ray_range", "max_cycles")
+    env = pursuit_evasion_v0.parallel_env(map="open", max_cycles=30, ray_range=2.0)
+    run_episode(env, {"pursuer_0": agents.PurePursuit(), "evader_0": pol}, seed=0)
+    refused = pursuit_evasion_v0.parallel_env(map="open", max_cycles=30, n_rays=5, observe_field=True)  # fmt: skip
+    with pytest.raises(ValueError, match=r"n_rays 8 in training, 5 here"):
+        run_episode(refused, {"pursuer_0": agents.PurePursuit(), "evader_0": pol}, seed=0)
+
+
+def test_a_model_without_json_or_env_config_is_checked_by_shape_only(tmp_path):
+    for i, cfg in enumerate((None, {"algo": "ppo"})):
+        pol = agents.LearnedPolicy(shipped_copy(tmp_path, cfg, name=f"m{i}"))
+        assert pol.layout == {} and len(pol.unchecked_layout_keys) == 6
+        env = pursuit_evasion_v0.parallel_env(map="open", max_cycles=20, n_rays=5, observe_field=True)  # fmt: skip
+        run_episode(env, {"pursuer_0": agents.PurePursuit(), "evader_0": pol}, seed=0)
+
+
+# --- item 10: a model JSON that is not an object -------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "kind"),
+    [("[1, 2]", "a list"), ("null", "null"), ('"ppo"', "a string"), ("3", "a number")],
+)
+def test_a_model_json_that_is_not_an_object_is_a_clear_error(tmp_path, text, kind):
+    model = shipped_copy(tmp_path, text)
+    expected = rf"{re.escape(str(model.with_suffix('.json')))} must hold a JSON object .*got {kind}"
+    with pytest.raises(ValueError, match=expected):
+        agents.LearnedPolicy(model)
+    with pytest.raises(ValueError, match=expected):
+        agents.learned.load_model(model)
+
+
+def test_a_model_json_whose_env_config_is_not_an_object_is_a_clear_error(tmp_path):
+    cfg = {**shipped_config(), "env_config": [8, 1]}
+    model = shipped_copy(tmp_path, cfg)
+    with pytest.raises(
+        ValueError, match=r"m\.json: 'env_config' must be a JSON object .*, got a list"
+    ):
+        agents.LearnedPolicy(model)
