@@ -19,9 +19,19 @@ The factor is SciPy's SuperLU with symmetric pivoting (``diag_pivot_thresh=0``,
 ``SymmetricMode``) on the minimum-degree ordering of ``A + A^T``, which for a symmetric
 positive definite ``A`` is ``L D L^T`` with ``U = D L^T``; this is checked on every
 factorisation. The kernels are compiled with numba, the only implementation of each.
+
+Threads. One cache serves every field on its map and boundary, in whichever threads they
+run, and its kernels write its tables without the GIL and without bounds checks. An
+:class:`LDLFactor` is never written after construction (its forward solves take a scratch
+vector of their own), so it is shared freely; all mutable state (slot tables, LRU stamps,
+the path blocks, the depth and mark scratch vectors, the counters) belongs to the
+:class:`GreenCache`, and each of its methods holds the cache's lock from the lookup until
+the last read of the slots it returned (see :class:`GreenCache`).
 """
 
 from __future__ import annotations
+
+import threading
 
 import numba
 import numpy as np
@@ -363,7 +373,6 @@ class LDLFactor:
                 depth[k] = depth[self.parent[k]] + 1
         self.height = int(depth.max()) + 1 if self.n else 0
         self.runs = self._runs(depth)
-        self._scratch = np.zeros(self.height)  # a root path, indexed by depth
 
     def _runs(self, depth: np.ndarray) -> tuple[np.ndarray, ...]:
         """The entries of ``L`` cut into chains for :func:`_forward_paths`.
@@ -408,12 +417,22 @@ class LDLFactor:
         """Non-zeros of ``L`` below the diagonal."""
         return int(self.data.size)
 
-    def forward_paths(self, unknowns: np.ndarray, dest: np.ndarray, idx, val, lens) -> None:
-        """Write ``z_j`` for each unknown ``j`` into rows ``dest`` of ``idx, val, lens``."""
+    def forward_paths(
+        self,
+        unknowns: np.ndarray,
+        dest: np.ndarray,
+        idx: np.ndarray,
+        val: np.ndarray,
+        lens: np.ndarray,
+    ) -> None:
+        """Write ``z_j`` for each unknown ``j`` into rows ``dest`` of ``idx, val, lens``.
+
+        The solve runs on a scratch vector of this call (the factor is read-only, so
+        threads may call this at once; the output blocks are the caller's)."""
         starts = self.pos[np.asarray(unknowns, dtype=np.intp)].astype(np.int64)
         _forward_paths(
             self.runs, self.parent, self.rdiag, starts, np.asarray(dest, dtype=np.int64),
-            self._scratch, idx, val, lens,
+            np.zeros(self.height), idx, val, lens,
         )  # fmt: skip
 
     def expand(self, x: np.ndarray) -> np.ndarray:
@@ -430,6 +449,19 @@ class GreenCache:
     Vectors live in rows of preallocated ``(capacity, height)`` blocks (indices int32,
     values float64), so the memory is fixed at construction (:attr:`nbytes`). Lookups are
     vectorised through a slot table; missing vectors are computed in one kernel call.
+
+    Thread-safe: one cache is shared by every field on a map (threads included), so each
+    method holds the cache's lock from its lookup, which may evict and overwrite any slot,
+    to the last read of the slots it returned, with the solve or read fused into the same
+    kernel call. The choice of a lock over per-thread scratch or a copy per thread: the
+    tables themselves are shared state (a lookup in one thread evicts the slots another is
+    reading), so scratch alone cannot make it safe, and a copy per thread would multiply
+    the memory bound (32 MB per operator) and the forward solves by the number of threads.
+    An uncontended lock costs well under a microsecond a call, a few per env step. The
+    values never depend on what the cache held before (a vector is the same forward solve
+    whenever it is computed, and sums run over the requested unknowns in their order), so
+    threads sharing a cache get, bit for bit, what each would get alone; their cache calls
+    take turns, everything else in their steps runs in parallel.
 
     Parameters
     ----------
@@ -451,6 +483,7 @@ class GreenCache:
         self.val = np.zeros((self.capacity, width))
         self.lens = np.zeros(self.capacity, dtype=np.int64)
         self._slot_of = np.full(factor.n, -1, dtype=np.intp)
+        self._scratch = np.zeros(factor.height)  # a root path, indexed by depth; all 0
         self._mark = np.full(factor.n, -1, dtype=np.int64)
         self._owner = np.full(self.capacity, -1, dtype=np.intp)
         self._stamp = np.zeros(self.capacity, dtype=np.int64)
@@ -458,16 +491,19 @@ class GreenCache:
         self._filled = 0
         self.hits = 0
         self.misses = 0
+        # Guards every array above and the counters (see the class notes).
+        self._lock = threading.Lock()
 
     def __getstate__(self) -> dict:
-        # Vectors are recomputed on demand (exactly, by the same kernel).
-        return {
-            "factor": self.factor,
-            "max_bytes": self.max_bytes,
-            "min_columns": self.min_columns,
-            "hits": self.hits,
-            "misses": self.misses,
-        }
+        # Vectors are recomputed on demand (exactly, by the same kernel); a new lock on load.
+        with self._lock:
+            return {
+                "factor": self.factor,
+                "max_bytes": self.max_bytes,
+                "min_columns": self.min_columns,
+                "hits": self.hits,
+                "misses": self.misses,
+            }
 
     def __setstate__(self, state: dict) -> None:
         self.__init__(state["factor"], state["max_bytes"], state["min_columns"])
@@ -479,12 +515,21 @@ class GreenCache:
         return int(self.idx.nbytes + self.val.nbytes + self.lens.nbytes)
 
     def slots(self, unknowns: np.ndarray) -> np.ndarray:
-        """Slots holding ``z_j`` for ``unknowns`` (computing the missing ones)."""
+        """Slots holding ``z_j`` for ``unknowns`` (computing the missing ones).
+
+        Another thread's lookup may reuse the slots as soon as this returns: with threads,
+        read them under the cache's lock, as :meth:`gram`, :meth:`combine` and
+        :meth:`read` do."""
+        with self._lock:
+            return self._slots(unknowns)
+
+    def _slots(self, unknowns: np.ndarray) -> np.ndarray:
+        """:meth:`slots`, the caller holding the lock."""
         unknowns = self._check(unknowns)
         f = self.factor
         out, filled, hits, misses = _lookup(
             unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1, self._filled,
-            f.pos, f.runs, f.parent, f.rdiag, f._scratch,
+            f.pos, f.runs, f.parent, f.rdiag, self._scratch,
             self.idx, self.val, self.lens,
         )  # fmt: skip
         self._count(unknowns, filled, hits, misses)
@@ -507,7 +552,8 @@ class GreenCache:
             raise ValueError(f"unknowns must lie in [0, {self.factor.n}), got {unknowns}")
 
     def _count(self, unknowns: np.ndarray, filled: int, hits: int, misses: int) -> None:
-        """Book a lookup kernel's outcome; ``hits < 0``: it refused ``unknowns`` unchanged."""
+        """Book a lookup kernel's outcome; ``hits < 0``: it refused ``unknowns`` unchanged.
+        The caller holds the lock."""
         if hits < 0:
             self._raise_range(unknowns)
         self._clock += 1
@@ -517,7 +563,8 @@ class GreenCache:
 
     def gram(self, unknowns: np.ndarray) -> np.ndarray:
         """``G[S, S]`` for unknowns ``S`` (exactly symmetric)."""
-        return gram(self.idx, self.val, self.lens, self.slots(unknowns), self._mark)
+        with self._lock:
+            return gram(self.idx, self.val, self.lens, self._slots(unknowns), self._mark)
 
     def capacitance(
         self, unknowns: np.ndarray, w: np.ndarray, kappa: float, C: float
@@ -525,26 +572,29 @@ class GreenCache:
         """``y`` of the capacitance system over ``unknowns`` (weights ``w``) and ``x``."""
         unknowns = self._check(unknowns)
         f = self.factor
-        y, x, ok, filled, hits, misses = _lookup_capacitance(
-            unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1, self._filled,
-            f.pos, f.runs, f.parent, f.rdiag, f._scratch,
-            self.idx, self.val, self.lens, self._mark, np.asarray(w, float), float(kappa),
-            float(C),
-        )  # fmt: skip
-        self._count(unknowns, filled, hits, misses)  # the lookup's changes, even if it fails
+        w = np.asarray(w, float)
+        with self._lock:
+            y, x, ok, filled, hits, misses = _lookup_capacitance(
+                unknowns, self._slot_of, self._owner, self._stamp, self._clock + 1,
+                self._filled, f.pos, f.runs, f.parent, f.rdiag, self._scratch,
+                self.idx, self.val, self.lens, self._mark, w, float(kappa), float(C),
+            )  # fmt: skip
+            self._count(unknowns, filled, hits, misses)  # the lookup's changes, even if it fails
         if not ok:
             raise ValueError(_NOT_SPD)
         return y, x
 
     def combine(self, unknowns: np.ndarray, y: np.ndarray) -> np.ndarray:
         """``x = sum_j y_j z_j`` over unknowns ``j``: ``G[:, S] y`` in the factor's space."""
-        return combine_paths(
-            self.idx, self.val, self.lens, self.slots(unknowns), np.asarray(y, float), self.factor.n
-        )
+        y = np.asarray(y, float)
+        with self._lock:
+            slots = self._slots(unknowns)
+            return combine_paths(self.idx, self.val, self.lens, slots, y, self.factor.n)
 
     def read(self, unknowns: np.ndarray, x: np.ndarray) -> np.ndarray:
         """``(G[:, S] y)[unknowns]`` from :meth:`combine`'s ``x``: one sparse dot per cell."""
-        return dot_paths(self.idx, self.val, self.lens, self.slots(unknowns), x)
+        with self._lock:
+            return dot_paths(self.idx, self.val, self.lens, self._slots(unknowns), x)
 
     def read_cells(self, cells: np.ndarray, index: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:meth:`read` at grid cells: ``index[cells]`` are their unknowns (-1: none, read
@@ -559,14 +609,16 @@ class GreenCache:
             raise ValueError(
                 f"x must have shape ({f.n},) (one value per unknown), got {np.shape(x)}"
             )
-        out, filled, hits, misses = _read_cells(
-            np.asarray(cells, dtype=np.intp), index, x, self._slot_of, self._owner, self._stamp,
-            self._clock + 1, self._filled, f.pos, f.runs, f.parent, f.rdiag, f._scratch,
-            self.idx, self.val, self.lens,
-        )  # fmt: skip
-        if hits == -2:
-            raise ValueError(f"cells must lie in [0, {np.size(index)}), got {cells}")
-        if hits < 0:
-            raise ValueError(f"index maps cells to unknowns outside [0, {f.n})")
-        self._count(cells, filled, hits, misses)
+        cells_ = np.asarray(cells, dtype=np.intp)
+        with self._lock:
+            out, filled, hits, misses = _read_cells(
+                cells_, index, x, self._slot_of, self._owner, self._stamp, self._clock + 1,
+                self._filled, f.pos, f.runs, f.parent, f.rdiag, self._scratch,
+                self.idx, self.val, self.lens,
+            )  # fmt: skip
+            if hits == -2:
+                raise ValueError(f"cells must lie in [0, {np.size(index)}), got {cells}")
+            if hits < 0:
+                raise ValueError(f"index maps cells to unknowns outside [0, {f.n})")
+            self._count(cells, filled, hits, misses)
         return out

@@ -21,14 +21,16 @@ dot product of cached root paths of the factor's elimination tree
 (:mod:`~pursuit_env.fields.green`), ``U_a = z_a . x`` with ``x = sum_j y_j z_j``, and the
 whole grid is one back substitution when it is asked for (:attr:`u`). The path vectors
 come from a bounded LRU cache (:class:`~pursuit_env.fields.green.GreenCache`) shared by
-every field on the same map and boundary, so a moving target costs a few sparse forward
-solves when it enters new cells and most steps none. Entries of ``G`` are sums of
+every field on the same map and boundary, in any thread (the registry of operators and
+each cache hold a lock), so a moving target costs a few sparse forward solves when it
+enters new cells and most steps none. Entries of ``G`` are sums of
 non-negative terms without cancellation, so ``U`` keeps full relative precision far from
 the target.
 """
 
 from __future__ import annotations
 
+import threading
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -71,6 +73,12 @@ class _Operator:
 # (boundary, pinned cell, screening): at most _MAX_OPERATORS per map (LRU).
 _OPERATORS: weakref.WeakKeyDictionary[Workspace, OrderedDict] = weakref.WeakKeyDictionary()
 _MAX_OPERATORS = 4
+# Threads share this registry (fields on one map in several threads): every look-up, LRU
+# move, insertion and eviction holds this lock, so a key is never evicted between its
+# look-up and its move (a KeyError) and two threads never insert one key twice. The
+# factorisation itself runs outside it (see _operator). Each operator's Green's cache has
+# its own lock (GreenCache).
+_OPERATORS_LOCK = threading.Lock()
 #: Reads of more cells than this expand the whole grid instead of dotting paths.
 DENSE_READ_CELLS = 256
 #: Memory bound of the Green's path-vector cache per factorised operator.
@@ -102,26 +110,50 @@ def build_operator(
     return A, cells, deg, unknown
 
 
-def _operator(ws: Workspace, boundary: str, pinned_flat: int | None, screening: float) -> _Operator:
+def _cached_operator(ws: Workspace, key: tuple) -> _Operator | None:
+    """The registered operator of ``key`` on ``ws``, made the most recent, or None; the
+    caller holds ``_OPERATORS_LOCK``."""
     per_map = _OPERATORS.get(ws)
-    if per_map is None:
-        per_map = _OPERATORS[ws] = OrderedDict()
-    key = (boundary, pinned_flat, screening)
-    op = per_map.get(key)
-    if op is None:
-        A, cells, deg, unknown = build_operator(ws, boundary, pinned_flat, screening)
-        op = _Operator(A, cells, deg, unknown, GreenCache(LDLFactor(A), COLUMN_CACHE_BYTES))
-        per_map[key] = op
-        while len(per_map) > _MAX_OPERATORS:
-            per_map.popitem(last=False)
-    else:
+    op = None if per_map is None else per_map.get(key)
+    if op is not None:
         per_map.move_to_end(key)
     return op
 
 
+def _operator(ws: Workspace, boundary: str, pinned_flat: int | None, screening: float) -> _Operator:
+    """The factored operator of ``(boundary, pinned_flat, screening)`` on ``ws``, shared by
+    every field that asks (built on the first request; thread-safe).
+
+    A missing operator is factored outside the registry's lock, so a thread factoring one
+    (tens of ms at 128^2, e.g. a BVP-2 start) does not hold up threads looking up others.
+    Two threads that miss the same key at once both factor it; the first to register wins
+    and the other uses the winner's, so the fields still share one Green's cache. The
+    factorisation is deterministic, so either gives the same values bit for bit.
+    """
+    key = (boundary, pinned_flat, screening)
+    with _OPERATORS_LOCK:
+        op = _cached_operator(ws, key)
+    if op is not None:
+        return op
+    A, cells, deg, unknown = build_operator(ws, boundary, pinned_flat, screening)
+    built = _Operator(A, cells, deg, unknown, GreenCache(LDLFactor(A), COLUMN_CACHE_BYTES))
+    with _OPERATORS_LOCK:
+        op = _cached_operator(ws, key)
+        if op is not None:  # another thread registered it meanwhile
+            return op
+        per_map = _OPERATORS.get(ws)
+        if per_map is None:
+            per_map = _OPERATORS[ws] = OrderedDict()
+        per_map[key] = built
+        while len(per_map) > _MAX_OPERATORS:
+            per_map.popitem(last=False)
+    return built
+
+
 def operator_cache_info() -> dict[str, int]:
     """Factorised operators held, and the bytes and use of their Green's caches."""
-    ops = [op for per_map in list(_OPERATORS.values()) for op in per_map.values()]
+    with _OPERATORS_LOCK:
+        ops = [op for per_map in list(_OPERATORS.values()) for op in per_map.values()]
     return {
         "operators": len(ops),
         "column_cache_bytes": sum(op.cache.nbytes for op in ops),

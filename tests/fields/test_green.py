@@ -147,7 +147,6 @@ def test_forward_paths_equal_dense_solves(case):
     """forward_paths gives D^{-1/2} L^{-1} P e_j on j's root path, to 1e-13 relative."""
     _, F, _, Linv, _ = case
     idx, val, lens = all_paths(F)
-    assert np.all(F._scratch == 0.0)  # the kernel leaves its scratch all zero
     for j in range(F.n):
         p = int(F.pos[j])
         path = root_path(F.parent, p)
@@ -351,6 +350,8 @@ def test_eviction_under_tiny_capacity_stays_exact():
             S = np.unique(req)
             np.testing.assert_allclose(c.gram(S), Ainv[np.ix_(S, S)], rtol=1e-12, atol=0)
     assert c.misses > 10 * c.capacity  # evictions really happened
+    assert np.all(c._scratch == 0.0)  # the forward solves leave their scratch all zero
+    assert np.all(c._mark == -1)  # and gram its marks
     S = rng.choice(pool, size=8, replace=False)
     y = rng.uniform(0.5, 1.5, 8)
     x = c.combine(S, y)
@@ -393,6 +394,7 @@ def test_unknowns_out_of_range_raise_and_change_nothing():
         c.read_cells(np.array([0]), index, np.zeros(F.n - 1))
     assert (c.hits, c.misses, c._clock, c._filled) == before[:4]
     assert np.array_equal(c._owner, before[4])
+    assert not c._lock.locked()  # every refusal released the lock
     got = c.read_cells(np.array([1, 0]), index, np.ones(F.n))
     assert got[0] == 0.0 and got[1] == c.read(np.array([0]), np.ones(F.n))[0]
 
@@ -405,6 +407,7 @@ def test_pickled_cache_gives_the_same_gram():
     blob = pickle.dumps(c)
     assert len(blob) < c.nbytes // 10  # vectors are not stored, only the matrix
     c2 = pickle.loads(blob)
+    assert c2._lock is not c._lock and not c2._lock.locked()  # a lock of its own
     assert (c2.capacity, c2.hits, c2.misses) == (c.capacity, c.hits, c.misses)
     assert c2.factor.height == F.height and np.array_equal(c2.factor.pos, F.pos)
     np.testing.assert_array_equal(c2.gram(S), G)
@@ -493,6 +496,7 @@ def test_a_failed_capacitance_solve_leaves_the_cache_consistent():
     cache = GreenCache(F, max_bytes=0, min_columns=8)
     with pytest.raises(ValueError, match="not positive definite"):
         cache.capacitance(np.array([1, 2, 3]), np.full(3, -1e-3), harmonic_mod.KAPPA, 1.0)
+    assert not cache._lock.locked()
     full_idx, full_val, full_lens = all_paths(F)
     for u in (10, 20, 1, 30, 40, 2):
         s = cache.slots(np.array([u]))[0]
