@@ -30,6 +30,7 @@ def test_field_demo_reaches_target_and_writes_png(tmp_path, capsys):
 
 
 def test_bench_speed_quick_prints_ratios(capsys):
+    pytest.importorskip("stable_baselines3")  # the batched env is an SB3 VecEnv
     assert load_script("bench_speed").main(["--quick", "--no-train"]) == 0
     out = capsys.readouterr().out
     ours = [ln for ln in out.splitlines() if ln.startswith("| pursuit_evasion_v0")]
