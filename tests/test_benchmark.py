@@ -1,0 +1,329 @@
+"""scripts/benchmark.py: arguments checked before the first episode, nothing lost, --resume.
+
+Issue 15, items 4 (metadata.json is standard JSON), 6 (repeated values are refused, not
+merged), 7 (validation first; episodes.csv appended as episodes finish; --resume) and 10
+(one-line errors); issue 18 (no hang with a large learned policy and a process pool).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_scripts import ROOT, load_script
+
+bench = load_script("benchmark")
+
+#: A small, fast matrix: 2 pursuers x 1 evader x 1 map x 1 ratio x 3 seeds.
+SMALL = [
+    "--pursuers", "PurePursuit", "HarmonicPursuer", "--evaders", "RandomEvader",
+    "--maps", "open", "--seeds", "3", "--max-cycles", "40", "--no-plot",
+]  # fmt: skip
+TABLES = ("episodes.csv", "summary.csv", "summary.md")
+
+
+def strict_json(path: Path):
+    """``path`` parsed as standard JSON: ``NaN``, ``Infinity`` and ``-Infinity`` raise."""
+
+    def refuse(name: str):
+        raise ValueError(f"{path.name} holds {name}, which is not JSON")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def refused(argv: list[str], capsys) -> str:
+    """Run the benchmark on ``argv``; it must exit with status 2 and one line of error."""
+    with pytest.raises(SystemExit) as e:
+        bench.main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("benchmark.py: error: "), err
+    return last
+
+
+@pytest.fixture
+def no_episodes(monkeypatch):
+    """Fail the test if an episode is played in this process."""
+
+    def play(*args, **kwargs):
+        raise AssertionError("an episode was played before the arguments were checked")
+
+    monkeypatch.setattr(bench, "play", play)
+
+
+@pytest.mark.parametrize(
+    ("extra", "option"),
+    [
+        (["--maps", "open", "cluttred"], "--maps"),
+        (["--speed-ratios", "1", "0"], "--speed-ratios"),
+        (["--speed-ratios", "nan"], "--speed-ratios"),
+        (["--speed-ratios", "-1"], "--speed-ratios"),
+        (["--seeds", "0"], "--seeds"),
+        (["--seed-offset", "-1"], "--seed-offset"),
+        (["--max-cycles", "0"], "--max-cycles"),
+        (["--processes", "0"], "--processes"),
+        (["--pursuers", "NoSuchPursuer"], "--pursuers"),
+        (["--pursuers", "WavePursuer:paper"], "--pursuers"),  # not key=value
+        (["--pursuers", "WavePursuer:wave_speed=5,foo=1"], "--pursuers"),  # unknown parameter
+        (["--pursuers", "WavePursuer:damping=-1"], "--pursuers"),  # checked at reset only
+        (["--pursuers", "HarmonicEvader"], "--pursuers"),  # the other team
+        (["--evaders", "LearnedPolicy:path=no/such/model.zip"], "--evaders"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else v,
+)
+def test_a_bad_argument_is_one_line_and_status_2_before_any_episode(
+    tmp_path, capsys, no_episodes, extra, option
+):
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    last = refused([*SMALL, "--processes", "1", "--out-dir", str(out), *extra], capsys)
+    assert time.perf_counter() - t0 < 20
+    assert f"argument {option}: " in last
+    assert not out.exists()  # a refused run leaves no folder behind
+
+
+@pytest.mark.parametrize(
+    ("extra", "option"),
+    [
+        (["--speed-ratios", "1", "1.0"], "--speed-ratios"),  # one row of "n = 6" before
+        (["--speed-ratios", "0.9", "1", "9e-1"], "--speed-ratios"),
+        (["--maps", "open", "open"], "--maps"),
+        (["--evaders", "RandomEvader", "RandomEvader"], "--evaders"),
+        (
+            [
+                "--pursuers",
+                "WavePursuer:damping=2,wave_speed=5",
+                "WavePursuer:wave_speed=5.0,damping=2",
+            ],
+            "--pursuers",
+        ),
+        (
+            [
+                "--evaders",
+                "LearnedPolicy:path=models/evader_ppo.zip",
+                "LearnedPolicy:path=./models/../models/evader_ppo.zip",
+            ],
+            "--evaders",
+        ),  # fmt: skip
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else v,
+)
+def test_repeated_values_are_refused_not_merged(
+    tmp_path, capsys, no_episodes, monkeypatch, extra, option
+):
+    monkeypatch.chdir(ROOT)  # the shipped model's relative path
+    last = refused([*SMALL, "--processes", "1", "--out-dir", str(tmp_path / "o"), *extra], capsys)
+    assert f"argument {option}: " in last and "give each once" in last
+
+
+def test_distinct_values_are_not_duplicates():
+    ident = bench.spec_identity
+    assert ident("LinearTarget:speed=1", ".") == ident("LinearTarget:speed=1.0", ".")
+    assert ident("LinearTarget:speed=1", ".") != ident("LinearTarget:speed=true", ".")
+    assert ident("WavePursuer:ode=paper", ".") != ident("WavePursuer:ode=lead", ".")
+    assert ident("WavePursuer", ".") != ident("HarmonicPursuer", ".")
+
+
+def test_an_out_dir_under_a_file_is_refused_before_any_episode(tmp_path, capsys, no_episodes):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    last = refused([*SMALL, "--processes", "1", "--out-dir", str(blocker / "sub")], capsys)
+    assert "argument --out-dir: cannot create" in last
+
+
+def test_a_late_error_keeps_the_finished_episodes_and_resume_completes(
+    tmp_path, capsys, monkeypatch
+):
+    real = bench.play
+
+    def flaky(job, root=None):
+        if job.pursuer == "PurePursuit" and job.seed == 2:
+            raise RuntimeError("boom")
+        return real(job, root)
+
+    out = tmp_path / "run"
+    args = [*SMALL, "--processes", "1", "--out-dir", str(out)]
+    monkeypatch.setattr(bench, "play", flaky)
+    assert bench.main(args) == 1
+    err = capsys.readouterr().err
+    assert "RuntimeError: boom" in err and "--resume" in err.strip().splitlines()[-1]
+    kept = rows(out / "episodes.csv")  # written as they finished, not at the end
+    assert [(r["pursuer"], r["seed"]) for r in kept] == [("PurePursuit", "0"), ("PurePursuit", "1")]
+    assert not (out / "summary.md").exists()
+    assert strict_json(out / "metadata.json")["runs"][-1]["status"] == "failed"
+
+    monkeypatch.setattr(bench, "play", real)
+    assert bench.main([*args, "--resume"]) == 0
+    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(tmp_path / "ref")]) == 0
+    for name in TABLES:
+        assert (out / name).read_bytes() == (tmp_path / "ref" / name).read_bytes(), name
+    runs = strict_json(out / "metadata.json")["runs"]
+    assert [(r["status"], r["kept"], r["played"]) for r in runs] == [
+        ("failed", 0, 2),
+        ("complete", 2, 4),
+    ]
+
+
+def test_resume_after_a_truncated_csv_gives_the_tables_of_an_uninterrupted_run(tmp_path, capsys):
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    assert bench.main([*SMALL, "--processes", "2", "--out-dir", str(full)]) == 0
+    shutil.copytree(full, cut)
+    lines = (cut / "episodes.csv").read_text().splitlines(keepends=True)
+    assert len(lines) == 7
+    # Two rows in another order (as episodes finish), and a row cut short by a kill.
+    (cut / "episodes.csv").write_text(lines[0] + lines[4] + lines[1] + lines[2][:15])
+    (cut / "summary.csv").unlink()
+    (cut / "summary.md").unlink()
+    capsys.readouterr()
+    assert bench.main([*SMALL, "--processes", "2", "--out-dir", str(cut), "--resume"]) == 0
+    assert "(2 kept from" in capsys.readouterr().out
+    for name in TABLES:
+        assert (cut / name).read_bytes() == (full / name).read_bytes(), name
+    meta = strict_json(cut / "metadata.json")
+    assert meta["episode_settings"]["max_cycles"] == 40
+    assert [(r["status"], r["kept"], r["played"]) for r in meta["runs"]] == [
+        ("complete", 0, 6),
+        ("complete", 2, 4),
+    ]
+    # Resuming a complete run plays nothing and writes the same tables.
+    assert bench.main([*SMALL, "--processes", "2", "--out-dir", str(cut), "--resume"]) == 0
+    for name in TABLES:
+        assert (cut / name).read_bytes() == (full / name).read_bytes(), name
+
+
+def test_resume_refuses_episodes_it_cannot_vouch_for(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(out)]) == 0
+    capsys.readouterr()
+    args = [*SMALL, "--processes", "1", "--out-dir", str(out), "--resume"]
+    last = refused([*args, "--max-cycles", "41"], capsys)  # another episode length
+    assert "max_cycles=40 there, 41 here" in last
+    last = refused([*args, "--no-terminate"], capsys)
+    assert "terminate_on_capture" in last
+    last = refused([*args, "--seeds", "2"], capsys)  # rows this run would not play
+    assert "2 episode(s) this run would not play" in last
+    (out / "metadata.json").unlink()
+    last = refused(args, capsys)
+    assert "does not say how the episodes" in last
+    # More seeds is fine: the new ones are played, the rest kept.
+    fresh = tmp_path / "fresh"
+    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(fresh), "--resume"]) == 0
+    assert bench.main([*args[:-1], "--out-dir", str(fresh), "--resume", "--seeds", "4"]) == 0
+    assert len(rows(fresh / "episodes.csv")) == 8
+
+
+def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
+    out = tmp_path / "run"
+    args = [
+        sys.executable, str(ROOT / "scripts" / "benchmark.py"),
+        "--pursuers", "PurePursuit", "--evaders", "RandomEvader", "StraightFlee",
+        "--maps", "open", "--seeds", "30", "--max-cycles", "80", "--no-terminate",
+        "--processes", "2", "--no-plot", "--out-dir", str(out),
+    ]  # fmt: skip
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            log = out / "episodes.csv"
+            if log.exists() and log.read_text().count("\n") >= 4:  # header and 3 episodes
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run ended before it could be interrupted"
+        assert (out / "episodes.csv").exists(), "no episode was written while the run went on"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "rerun with --resume" in err
+    kept = rows(out / "episodes.csv")
+    assert 3 <= len(kept) < 60
+    assert strict_json(out / "metadata.json")["runs"][-1]["status"] == "interrupted"
+    done = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    final = rows(out / "episodes.csv")
+    key = ("pursuer", "evader", "seed")
+    assert [tuple(r[k] for k in key) for r in final] == [
+        ("PurePursuit", e, str(s)) for e in ("RandomEvader", "StraightFlee") for s in range(30)
+    ]
+    assert all(r in final for r in kept)
+
+
+def test_metadata_is_standard_json(tmp_path):
+    out = tmp_path / "run"
+    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(out)]) == 0
+    meta = strict_json(out / "metadata.json")
+    assert meta["episode_settings"] == {
+        "max_cycles": 40,
+        "terminate_on_capture": True,
+        "pursuer_speed": 1.0,
+        "pursuit_env": meta["episode_settings"]["pursuit_env"],
+    }
+    (run,) = meta["runs"]
+    assert run["status"] == "complete" and run["episodes"] == run["played"] == 6
+    assert run["command"].startswith("python scripts/benchmark.py --pursuers PurePursuit")
+
+
+WIDE_MODEL = """
+import sys
+from stable_baselines3 import PPO
+from pursuit_env.single_agent import SingleAgentEnv
+
+env = SingleAgentEnv("evader_0", "PurePursuit", map="open", max_cycles=20)
+PPO("MlpPolicy", env, policy_kwargs={"net_arch": [33000]}, seed=0, device="cpu").save(sys.argv[1])
+"""
+
+
+def test_a_large_learned_policy_does_not_hang_the_process_pool(tmp_path):
+    """Issue 18: loading the model in the parent (to check its spec) starts torch's OpenMP
+    threads; forked workers then hung in their first large torch operation (a layer of
+    of 33000 units here, above torch's grain of 32768; the [128, 128] model of the issue did so on other inputs).
+    """
+    pytest.importorskip("stable_baselines3")
+    model = tmp_path / "wide.zip"
+    subprocess.run([sys.executable, "-c", WIDE_MODEL, str(model)], check=True, timeout=300)
+    script = [sys.executable, str(ROOT / "scripts" / "benchmark.py")]
+    args = [
+        "--pursuers", "PurePursuit", "--evaders", f"LearnedPolicy:path={model}",
+        "--maps", "open", "--seeds", "2", "--max-cycles", "10", "--no-plot",
+    ]  # fmt: skip
+    for n in ("1", "2"):
+        try:
+            subprocess.run(
+                [*script, *args, "--processes", n, "--out-dir", str(tmp_path / n)],
+                check=True,
+                capture_output=True,
+                timeout=150,
+            )
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the benchmark with {n} process(es) hung")
+    for name in TABLES:
+        assert (tmp_path / "2" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
+
+
+def test_workers_import_the_script_loaded_by_path():
+    """The tests load the script from its path; fresh worker interpreters still find it,
+    and sys.path is as it was afterwards."""
+    before = list(sys.path)
+    job = bench.Job("PurePursuit", "RandomEvader", "open", 1.0, 0, 20, True)
+    got = []
+    assert bench.run_local([job, job], 2, os.getcwd(), got.append) == []
+    assert repr(got) == repr([bench.play(job)] * 2)  # repr: capture_time is NaN
+    assert sys.path == before
