@@ -252,7 +252,20 @@ def make_map(name: str, seed: int | None = None, **options: float) -> Workspace:
 
 
 def load(path: str | Path, cell_size: float = 1.0) -> Workspace:
-    """Load a map file: ``.npy`` (bool array, row 0 at y = 0), ``.png`` or ASCII ``.txt``."""
+    """Load a map file: ``.npy`` (bool array, row 0 at y = 0), ``.png`` or ASCII ``.txt``.
+
+    One array element, pixel or character is one cell of ``cell_size`` metres, so the
+    file fixes the grid; ``cell_size`` only sets its size in metres. ``.txt`` files are
+    read as UTF-8 (a byte-order mark at the start is ignored); see
+    :meth:`Workspace.from_ascii` for blank lines and :meth:`Workspace.from_image` for
+    bit depths and transparency.
+
+    Raises
+    ------
+    ValueError
+        An unknown suffix, a ``.txt`` file that is not UTF-8 text, or a map the loaders
+        refuse (empty, smaller than 3 x 3 or larger than ``MAX_CELLS`` cells, bad content).
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".npy":
@@ -260,5 +273,12 @@ def load(path: str | Path, cell_size: float = 1.0) -> Workspace:
     if suffix == ".png":
         return from_image(str(path), cell_size, name=path.stem)
     if suffix == ".txt":
-        return from_ascii(path.read_text(), cell_size, name=path.stem)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(
+                f"ASCII map file {str(path)!r} is not UTF-8 text ({exc.reason} at byte "
+                f"{exc.start}); allowed: '#', '.' and line breaks, saved as UTF-8 or ASCII"
+            ) from None
+        return from_ascii(text, cell_size, name=path.stem)
     raise ValueError(f"unknown map file type {suffix!r}; allowed: .npy, .png, .txt")

@@ -19,11 +19,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
 
-from ._validate import positive
+from ._validate import finite, positive
 from .kernels import all_free, clip_moves, components_of
 
 __all__ = [
@@ -42,6 +43,98 @@ MAX_CELLS = 2048 * 2048
 # Clipped motion stops this fraction of a cell short of a blocked face, so that a
 # clipped point is never on the face itself (where floor() would put it inside).
 WALL_MARGIN = 1e-6
+
+# Pillow modes of 8 bits per channel that convert("L") turns into grey (ITU-R 601-2 luma
+# for colour; alpha dropped), and the 16-bit grey modes read as they are.
+_EIGHT_BIT_MODES = frozenset({"1", "L", "LA", "P", "PA", "RGB", "RGBA", "RGBX", "CMYK", "YCbCr"})
+_SIXTEEN_BIT_MODES = frozenset({"I;16", "I;16L", "I;16B", "I;16N"})
+
+
+def _grey_levels(im: Any) -> np.ndarray:
+    """Grey level of every pixel of a Pillow image as a fraction of white, ``(h, w)`` float.
+
+    Each depth is scaled by its own white: 8-bit levels by 255, 16-bit grey by 65535 (mode
+    ``"I;16"``; older Pillow versions open 16-bit grey PNGs as mode ``"I"``, which is taken
+    as 16-bit for PNG files only). 1-, 2- and 4-bit grey and palette pictures come from
+    Pillow as 8-bit. Pillow reads 16-bit colour PNGs at 8 bits per channel (the high byte).
+    Colour becomes grey by Pillow's ``convert("L")`` (ITU-R 601-2 luma); alpha is ignored.
+
+    Raises
+    ------
+    ValueError
+        For modes without a defined white level (32-bit integer ``"I"`` outside PNG, float
+        ``"F"``) or that Pillow cannot turn into grey, naming the mode.
+    """
+    mode = im.mode
+    if mode in _SIXTEEN_BIT_MODES or (mode == "I" and im.format == "PNG"):
+        return np.asarray(im, dtype=float) / 65535.0
+    if mode in _EIGHT_BIT_MODES:
+        return np.asarray(im.convert("L"), dtype=float) / 255.0
+    raise ValueError(
+        f"picture pixels of mode {mode!r} have no defined white level to threshold against; "
+        f"allowed: 1-, 8- or 16-bit greyscale, palette, RGB or RGBA pictures (Pillow modes "
+        f"{sorted(_EIGHT_BIT_MODES | _SIXTEEN_BIT_MODES)}); save the map as an 8- or 16-bit "
+        f"picture"
+    )
+
+
+def _check_grid_shape(shape: tuple[int, ...], what: str, unit: str) -> None:
+    """Refuse a map given cell by cell whose grid is empty, too small or too large.
+
+    Such a map's grid is fixed by its data (``unit`` is one cell), so unlike a
+    :class:`Workspace` given in metres, ``cell_size`` cannot change it: the hint says so.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(ny, nx)`` of the data.
+    what : str
+        What the data is, for the message ("blocked array", "ASCII map", "picture").
+    unit : str
+        What one cell of the data is ("each element", "each character", "each pixel").
+    """
+    ny, nx = shape
+    if ny == 0 or nx == 0:
+        raise ValueError(
+            f"{what} is empty (shape {tuple(shape)}); a map needs at least 3 x 3 cells"
+        )
+    if ny < 3 or nx < 3:
+        raise ValueError(
+            f"{what} of {ny} x {nx} cells is too small: a map needs at least 3 x 3 cells "
+            f"(the outer ring is wall); {unit} is one cell whatever the cell_size, so give "
+            f"a larger {what}"
+        )
+    if ny * nx > MAX_CELLS:
+        raise ValueError(
+            f"{what} of {ny} x {nx} = {ny * nx:,} cells exceeds the limit of {MAX_CELLS:,} "
+            f"cells; {unit} is one cell whatever the cell_size, so downsample or crop the "
+            f"{what} to at most {MAX_CELLS:,} cells (e.g. 2048 x 2048)"
+        )
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull of integer points ``(n, 2)``, counter-clockwise.
+
+    Andrew's monotone chain on Python integers, so the orientation tests are exact;
+    collinear points are dropped.
+    """
+    pts = sorted(set(map(tuple, np.asarray(points, dtype=np.int64).tolist())))
+    if len(pts) < 3:
+        return np.array(pts, dtype=np.int64).reshape(-1, 2)
+
+    def chain(seq: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        out: list[tuple[int, int]] = []
+        for q in seq:
+            while len(out) >= 2:
+                (ax, ay), (bx, by) = out[-2], out[-1]
+                if (bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax) > 0:
+                    break
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = chain(pts), chain(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
 
 
 # --------------------------------------------------------------------------- shapes
@@ -244,11 +337,20 @@ class Workspace:
     ) -> Workspace:
         """A workspace from a bool/0-1 array ``[iy, ix]`` (row 0 is y = 0, the bottom).
 
-        The outer ring of cells is always wall, whatever the array says there.
+        One element is one cell of ``cell_size`` metres; the outer ring of cells is always
+        wall, whatever the array says there.
+
+        Raises
+        ------
+        ValueError
+            If the array is not 2-D, is empty, is smaller than 3 x 3 or larger than
+            :data:`MAX_CELLS` elements (``cell_size`` does not change its grid: the message
+            says to resize the array), or holds values other than 0/1.
         """
         arr = np.asarray(blocked)
         if arr.ndim != 2:
             raise ValueError(f"blocked array must be 2-D, got shape {arr.shape}")
+        _check_grid_shape(arr.shape, "blocked array", "each element")
         if arr.dtype != bool and not np.isin(arr, (0, 1)).all():
             raise ValueError("blocked array must be bool or hold only 0 and 1")
         ny, nx = arr.shape
@@ -256,18 +358,59 @@ class Workspace:
 
     @classmethod
     def from_ascii(cls, text: str, cell_size: float = 1.0, name: str = "ascii") -> Workspace:
-        """A workspace from ASCII art: ``#`` blocked, ``.`` free, the top line at the top."""
-        lines = [ln.strip() for ln in text.strip("\n").splitlines() if ln.strip()]
-        if not lines:
+        """A workspace from ASCII art: ``#`` blocked, ``.`` free, the top line at the top.
+
+        One character is one cell of ``cell_size`` metres. Each line is stripped of the
+        white space around it (so the map may be indented). Blank lines before the first
+        row and after the last are ignored; a blank line between rows is an error (it
+        would drop a row of the map). A byte-order mark (U+FEFF) at the very start, as
+        some editors write at the head of UTF-8 files, is ignored; anywhere else it is a
+        bad character.
+
+        Raises
+        ------
+        ValueError
+            If the text is empty, a blank line splits the rows, a character is not ``#``
+            or ``.``, rows differ in length (each naming the line), or the map is smaller
+            than 3 x 3 or larger than :data:`MAX_CELLS` characters.
+        """
+        text = text[1:] if text.startswith("\ufeff") else text
+        lines = text.splitlines()
+        filled = [k for k, ln in enumerate(lines) if ln.strip()]
+        if not filled:
             raise ValueError("ASCII map is empty")
-        widths = {len(ln) for ln in lines}
-        if len(widths) != 1:
-            raise ValueError(f"ASCII map rows differ in length: {sorted(widths)}")
-        bad = set("".join(lines)) - {"#", "."}
+        first, last = filled[0], filled[-1]
+        for k in range(first, last + 1):
+            if not lines[k].strip():
+                raise ValueError(
+                    f"ASCII map line {k + 1} is blank, between rows of the map; rows must "
+                    f"be consecutive (blank lines are allowed only before the first row and "
+                    f"after the last)"
+                )
+        rows = [ln.strip() for ln in lines[first : last + 1]]
+        bad = set("".join(rows)) - {"#", "."}
         if bad:
-            raise ValueError(f"ASCII map may hold only '#' and '.', found {sorted(bad)}")
-        rows = np.array([[c == "#" for c in ln] for ln in lines], dtype=bool)
-        return cls.from_array(rows[::-1], cell_size, name)
+            k, col = next(
+                (k, lines[k].index(c) + 1)
+                for k in range(first, last + 1)
+                for c in lines[k].strip()
+                if c in bad
+            )
+            raise ValueError(
+                f"ASCII map may hold only '#' and '.' ('#' blocked, '.' free), found "
+                f"{sorted(bad)} (first at line {k + 1}, column {col})"
+            )
+        widths = {len(ln) for ln in rows}
+        if len(widths) != 1:
+            k = next(k for k, ln in enumerate(rows) if len(ln) != len(rows[0]))
+            raise ValueError(
+                f"ASCII map rows differ in length: {sorted(widths)} (line {first + 1} has "
+                f"{len(rows[0])} characters, line {first + k + 1} has {len(rows[k])})"
+            )
+        _check_grid_shape((len(rows), len(rows[0])), "ASCII map", "each character")
+        codes = np.frombuffer("".join(rows).encode("ascii"), dtype=np.uint8)
+        grid = (codes == ord("#")).reshape(len(rows), len(rows[0]))
+        return cls.from_array(grid[::-1], cell_size, name)
 
     @classmethod
     def from_image(
@@ -275,9 +418,37 @@ class Workspace:
     ) -> Workspace:
         """A workspace from a picture: dark pixels (< ``threshold`` of white) are blocked.
 
-        One pixel is one cell; the top row of the picture is the top of the map.
-        Needs Pillow (``pip install pursuit-env[viz]``).
+        One pixel is one cell of ``cell_size`` metres; the top row of the picture is the
+        top of the map. Needs Pillow (``pip install pursuit-env[viz]``).
+
+        Grey levels are fractions of the picture's own white, whatever its bit depth:
+        1-, 2-, 4-, 8- and 16-bit greyscale, palette, RGB and RGBA pictures with the same
+        grey fractions give the same map (16-bit colour PNGs are read by Pillow at 8 bits
+        per channel). Colour is turned into grey by Pillow's ``convert("L")`` (ITU-R 601-2
+        luma). Transparency is ignored: a pixel counts by its colour, whatever its alpha.
+
+        Parameters
+        ----------
+        path : str
+            The picture file (any format Pillow opens; :func:`pursuit_env.maps.load`
+            takes ``.png``).
+        cell_size : float
+            Metres per pixel.
+        threshold : float
+            Pixels darker than this fraction of white are blocked, in ``(0, 1]``.
+        name : str, optional
+            Label of the map (default: the path).
+
+        Raises
+        ------
+        ValueError
+            For a threshold outside ``(0, 1]``, a picture of a mode without a defined
+            white level (32-bit integer or float pixels), or a picture smaller than 3 x 3
+            or larger than :data:`MAX_CELLS` pixels.
         """
+        t = finite("threshold", threshold)
+        if not 0.0 < t <= 1.0:
+            raise ValueError(f"threshold must be in (0, 1], a fraction of white, got {threshold!r}")
         try:
             from PIL import Image
         except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -285,8 +456,10 @@ class Workspace:
                 "reading PNG maps needs Pillow: pip install 'pursuit-env[viz]'"
             ) from exc
         with Image.open(path) as im:
-            grey = np.asarray(im.convert("L"), dtype=float) / 255.0
-        return cls.from_array(grey[::-1] < threshold, cell_size, name or str(path))
+            width, height = im.size
+            _check_grid_shape((height, width), "picture", "each pixel")
+            grey = _grey_levels(im)
+        return cls.from_array(grey[::-1] < t, cell_size, name or str(path))
 
     # ---------------------------------------------------------------- geometry
 
@@ -392,22 +565,121 @@ class Workspace:
         )
         return out.reshape(p.shape[:-1])
 
-    def random_free_points(
-        self, rng: np.random.Generator, n: int, component: int | None = None
-    ) -> np.ndarray:
-        """``n`` points drawn uniformly over free cells (of one component if given)."""
-        if component is not None and component < 1:
+    @cached_property
+    def _tables(self) -> dict[Any, Any]:
+        """Per-component tables (free cells, bounds, hull), each computed once, read-only."""
+        return {}
+
+    def _label(self, component: int) -> int:
+        """``component`` as an int, or a ValueError unless it labels a free component."""
+        if component < 1:
             raise ValueError(
                 f"component labels start at 1 (0 marks blocked cells), got {component}"
             )
-        mask = self.free if component is None else self.components == component
-        iy, ix = np.nonzero(mask)
-        if iy.size == 0:
-            raise ValueError(f"no free cell in component {component}")
-        pick = rng.integers(0, iy.size, size=n)
+        if not float(component).is_integer() or component > self.n_components:
+            raise ValueError(
+                f"no free cell in component {component}; the free components are "
+                f"1 to {self.n_components}"
+            )
+        return int(component)
+
+    def _free_cells(self, component: int | None) -> np.ndarray:
+        """Flat indices ``iy * nx + ix`` of the free cells (of one component), ascending.
+
+        Computed once per component and kept (int32, read-only): draws from the same
+        component do not rescan the grid.
+        """
+        if component is not None:
+            component = self._label(component)
+        key = ("cells", component)
+        cells = self._tables.get(key)
+        if cells is None:
+            mask = self.free if component is None else self.components == component
+            cells = np.flatnonzero(mask).astype(np.int32)
+            cells.setflags(write=False)
+            cells = self._tables.setdefault(key, cells)
+        return cells
+
+    def random_free_points(
+        self, rng: np.random.Generator, n: int, component: int | None = None
+    ) -> np.ndarray:
+        """``n`` points drawn uniformly over free cells (of one component if given).
+
+        Each point takes one ``rng.integers`` draw for its cell and two ``rng.uniform``
+        draws in ``[0.05, 0.95)`` for its place in the cell (a margin inside it). The free
+        cells of each component are listed once per workspace and kept.
+        """
+        cells = self._free_cells(component)
+        pick = rng.integers(0, cells.size, size=n)
         # Stay a margin inside the chosen cell, so the point is unambiguously in it.
         u = rng.uniform(0.05, 0.95, size=(n, 2))
-        return np.column_stack([(ix[pick] + u[:, 0]), (iy[pick] + u[:, 1])]) * self.cell_size
+        iy, ix = np.divmod(cells[pick], self.shape[1])
+        return np.column_stack([(ix + u[:, 0]), (iy + u[:, 1])]) * self.cell_size
+
+    def component_bounds(self, component: int) -> tuple[float, float, float, float]:
+        """Bounding box ``(x0, y0, x1, y1)`` in metres of a free component's cell squares.
+
+        Computed once per component. No two points of the component are farther apart in
+        x than ``x1 - x0`` or in y than ``y1 - y0``, and some are that far apart.
+        """
+        key = ("bounds", self._label(component))
+        out = self._tables.get(key)
+        if out is None:
+            cells = self._free_cells(component)
+            nx, h = self.shape[1], self.cell_size
+            ix = cells % nx
+            iy0, iy1 = int(cells[0]) // nx, int(cells[-1]) // nx  # cells ascend by row
+            out = (int(ix.min()) * h, iy0 * h, (int(ix.max()) + 1) * h, (iy1 + 1) * h)
+            out = self._tables.setdefault(key, out)
+        return out
+
+    def component_hull(self, component: int) -> np.ndarray:
+        """Vertices ``(k, 2)`` in metres of the convex hull of a free component's cells.
+
+        The hull of the union of the component's closed cell squares, counter-clockwise,
+        computed once per component, read-only. Every point of the component lies in it,
+        so the farthest point of the component from any point ``p`` is at most
+        ``max |vertex - p|`` away.
+        """
+        key = ("hull", self._label(component))
+        hull = self._tables.get(key)
+        if hull is None:
+            cells = self._free_cells(component)
+            iy, ix = np.divmod(cells.astype(np.int64), self.shape[1])
+            # Only the leftmost and rightmost cell of each row can be on the hull.
+            starts = np.flatnonzero(np.r_[True, iy[1:] != iy[:-1]])
+            ends = np.r_[starts[1:], iy.size] - 1
+            rows, left, right = iy[starts], ix[starts], ix[ends] + 1
+            corners = np.concatenate(
+                [
+                    np.column_stack([left, rows]),
+                    np.column_stack([left, rows + 1]),
+                    np.column_stack([right, rows]),
+                    np.column_stack([right, rows + 1]),
+                ]
+            )
+            hull = _convex_hull(corners) * self.cell_size
+            hull.setflags(write=False)
+            hull = self._tables.setdefault(key, hull)
+        return hull
+
+    def component_diameter(self, component: int) -> float:
+        """Largest distance in metres between two points of a free component's cells.
+
+        The diameter of the hull of its closed cell squares (vertex to vertex), computed
+        once per component. Points drawn by :meth:`random_free_points` keep a margin inside
+        their cells, so they are always closer together than this.
+        """
+        key = ("diameter", self._label(component))
+        d = self._tables.get(key)
+        if d is None:
+            v = self.component_hull(component)
+            d = 0.0
+            for k in range(0, len(v), 1024):  # pairwise, in blocks (hulls are small)
+                diff = v[k : k + 1024, None, :] - v[None, :, :]
+                d = max(d, float(np.sqrt((diff**2).sum(axis=-1)).max()))
+            d = self._tables.setdefault(key, d)
+        return d
 
     def check_points(self, name: str, points: Sequence[float] | np.ndarray) -> np.ndarray:
         """Validate points as free positions; return them as a float array ``(..., 2)``.

@@ -422,3 +422,88 @@ def test_load_unknown_suffix(tmp_path, suffix):
         load(path)
     for allowed in (".npy", ".png", ".txt"):
         assert allowed in str(info.value)
+
+
+# ------------------------------------------------------------------------ file-map errors
+
+
+@pytest.mark.parametrize("shape", [(0, 0), (0, 5), (4, 0)])
+def test_load_empty_npy(tmp_path, shape):
+    """An empty .npy says it is empty (it said "width must be finite and > 0")."""
+    path = tmp_path / "empty.npy"
+    np.save(path, np.zeros(shape, dtype=bool))
+    with pytest.raises(ValueError, match="empty") as info:
+        load(path)
+    assert "finite" not in str(info.value) and str(shape) in str(info.value)
+
+
+def write_map(tmp_path, suffix: str, blocked_top_first: np.ndarray):
+    """Save a map (row 0 = top) as .npy, .png or .txt; return the path."""
+    path = tmp_path / f"m{suffix}"
+    if suffix == ".npy":
+        np.save(path, blocked_top_first[::-1])
+    elif suffix == ".png":
+        write_png(path, blocked_top_first)
+    else:
+        path.write_text("\n".join("".join("#" if b else "." for b in r) for r in blocked_top_first))
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".npy", ".png", ".txt"])
+def test_load_too_small_file_map_hint(tmp_path, suffix):
+    """A file map under 3 x 3 cells is told to grow, not to change cell_size (it cannot)."""
+    path = write_map(tmp_path, suffix, np.ones((2, 6), dtype=bool))
+    with pytest.raises(ValueError, match="too small") as info:
+        load(path, cell_size=0.25)
+    msg = str(info.value)
+    assert "2 x 6" in msg and "smaller cell_size" not in msg
+    assert "whatever the cell_size" in msg
+
+
+@pytest.mark.parametrize("suffix", [".npy", ".png", ".txt"])
+def test_load_too_large_file_map_hint(tmp_path, suffix):
+    """A file map over MAX_CELLS is told to downsample or crop, not to change cell_size."""
+    from pursuit_env.workspace import MAX_CELLS
+
+    blocked = np.zeros((3, MAX_CELLS // 3 + 1), dtype=bool)
+    path = write_map(tmp_path, suffix, blocked)
+    with pytest.raises(ValueError, match="exceeds the limit") as info:
+        load(path, cell_size=0.25)
+    msg = str(info.value)
+    assert "larger cell_size" not in msg and "downsample" in msg
+
+
+def test_load_txt_with_utf8_bom(tmp_path):
+    """A .txt map saved as UTF-8 with a byte-order mark (Windows Notepad) loads."""
+    path = tmp_path / "bom.txt"
+    path.write_text(SMALL_ASCII.lstrip("\n"), encoding="utf-8-sig")
+    assert path.read_bytes()[:3] == b"\xef\xbb\xbf"
+    np.testing.assert_array_equal(load(path).occupancy, from_ascii(SMALL_ASCII).occupancy)
+
+
+def test_load_txt_blank_line_inside_is_refused(tmp_path):
+    """A blank line between rows of a .txt map is an error naming the line."""
+    path = tmp_path / "gap.txt"
+    path.write_text("#######\n#.#...#\n\n#.....#\n#######\n")
+    with pytest.raises(ValueError, match="line 3 is blank"):
+        load(path)
+
+
+def test_load_txt_that_is_not_utf8(tmp_path):
+    """A .txt map that is not UTF-8 text raises ValueError naming the file."""
+    path = tmp_path / "latin.txt"
+    path.write_bytes("#####\n#.\xe9.#\n#####\n".encode("latin-1"))
+    with pytest.raises(ValueError, match="UTF-8") as info:
+        load(path)
+    assert "latin.txt" in str(info.value)
+
+
+def test_load_png_16_bit(tmp_path):
+    """A 16-bit grey PNG loads with its walls (it lost every wall at 20% grey)."""
+    from PIL import Image
+
+    lines = [ln for ln in SMALL_ASCII.split() if ln]
+    top_first = np.array([[c == "#" for c in ln] for ln in lines])
+    path = tmp_path / "deep.png"
+    Image.fromarray(np.where(top_first, 13107, 65535).astype(np.uint16)).save(path)
+    np.testing.assert_array_equal(load(path).occupancy, from_ascii(SMALL_ASCII).occupancy)

@@ -988,3 +988,338 @@ def test_blocked_array_of_wrong_shape(shape):
     """A `blocked` array that does not match (ny, nx) raises ValueError."""
     with pytest.raises(ValueError, match="blocked has shape"):
         Workspace(12.0, 7.0, 1.0, blocked=np.zeros(shape, dtype=bool))
+
+
+# ------------------------------------------------------------------------ picture depths
+
+# Grey levels of a test picture, 8-bit: walls at 20% grey (51), free at white, and two
+# levels either side of the default threshold (120 = 0.47 blocked, 135 = 0.53 free).
+DEPTH_LEVELS = np.array(
+    [
+        [51, 51, 51, 51, 51, 51, 51],
+        [51, 255, 255, 120, 255, 255, 51],
+        [51, 255, 51, 255, 135, 255, 51],
+        [51, 255, 255, 255, 255, 255, 51],
+        [51, 51, 51, 51, 51, 51, 51],
+    ],
+    dtype=np.uint8,
+)
+# Alpha of the RGBA/LA pictures: transparent on a wall, on a free and on a grey pixel.
+DEPTH_ALPHA = np.full(DEPTH_LEVELS.shape, 255, dtype=np.uint8)
+DEPTH_ALPHA[2, 2] = DEPTH_ALPHA[1, 1] = DEPTH_ALPHA[1, 3] = 0
+
+
+def png_bytes(pixels: np.ndarray, bit_depth: int, colour_type: int) -> bytes:
+    """A PNG file (no filter, one IDAT) of ``pixels`` ``(h, w[, channels])`` at ``bit_depth``.
+
+    For the depths Pillow reads but cannot write (2- and 4-bit grey, 16-bit colour).
+    ``colour_type``: 0 grey, 2 RGB, 4 grey + alpha, 6 RGBA (the PNG specification's codes).
+    """
+    import struct
+    import zlib
+
+    a = np.asarray(pixels)
+    h, w = a.shape[:2]
+    a = a.reshape(h, w, -1)
+    rows = []
+    for r in a:
+        if bit_depth == 16:
+            raw = r.astype(">u2").tobytes()
+        elif bit_depth == 8:
+            raw = r.astype(np.uint8).tobytes()
+        else:  # 1, 2 or 4 bits per sample, packed from the high bit, rows padded to a byte
+            bits = np.unpackbits(r.astype(np.uint8).reshape(-1, 1), axis=1)[:, 8 - bit_depth :]
+            raw = np.packbits(bits.ravel()).tobytes()
+        rows.append(b"\0" + raw)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = zlib.crc32(kind + data) & 0xFFFFFFFF
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
+
+    ihdr = struct.pack(">IIBBBBB", w, h, bit_depth, colour_type, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", ihdr)
+        + chunk(b"IDAT", zlib.compress(b"".join(rows)))
+        + chunk(b"IEND", b"")
+    )
+
+
+def depth_picture(tmp_path, kind: str):
+    """Write ``DEPTH_LEVELS`` as one kind of picture; return its path and Pillow's mode."""
+    from PIL import Image
+
+    g8 = DEPTH_LEVELS
+    g16 = g8.astype(np.uint16) * 257  # the same fractions of white at 16 bits
+    rgb8 = np.repeat(g8[:, :, None], 3, axis=2)
+    path = tmp_path / f"{kind}.png"
+    if kind == "L8":
+        Image.fromarray(g8).save(path)
+    elif kind == "I16":
+        Image.fromarray(g16).save(path)  # Pillow writes uint16 as a 16-bit grey PNG
+    elif kind == "RGB8":
+        Image.fromarray(rgb8).save(path)
+    elif kind == "RGBA8":
+        Image.fromarray(np.dstack([rgb8, DEPTH_ALPHA])).save(path)
+    elif kind == "LA8":
+        Image.fromarray(np.dstack([g8, DEPTH_ALPHA]), mode="LA").save(path)
+    elif kind == "P8":
+        Image.fromarray(rgb8).convert("P").save(path)
+    elif kind == "RGB16":
+        path.write_bytes(png_bytes(np.repeat(g16[:, :, None], 3, axis=2), 16, 2))
+    elif kind == "RGBA16":
+        a16 = DEPTH_ALPHA.astype(np.uint16) * 257
+        path.write_bytes(png_bytes(np.dstack([np.repeat(g16[:, :, None], 3, 2), a16]), 16, 6))
+    elif kind == "LA16":
+        a16 = DEPTH_ALPHA.astype(np.uint16) * 257
+        path.write_bytes(png_bytes(np.dstack([g16, a16]), 16, 4))
+    else:
+        raise AssertionError(kind)
+    with Image.open(path) as im:
+        return path, im.mode
+
+
+DEPTH_KINDS = ["L8", "I16", "RGB8", "RGBA8", "LA8", "P8", "RGB16", "RGBA16", "LA16"]
+
+
+@pytest.mark.parametrize("threshold", [0.2, 0.5, 0.7])
+@pytest.mark.parametrize("kind", DEPTH_KINDS)
+def test_from_image_same_cells_at_every_bit_depth(tmp_path, kind, threshold):
+    """Grey, RGB(A), LA and palette pictures at 8 and 16 bits give the 8-bit grey cells.
+
+    A wall at 20% grey is blocked in a 16-bit picture as in an 8-bit one (``convert("L")``
+    clipped every 16-bit level above 255 to white, so such walls vanished). Threshold 0.2
+    is exactly the walls' level: they are free there at every depth (``<`` is strict).
+    Transparency is ignored: the transparent wall, free and grey pixels read by colour.
+    """
+    path, mode = depth_picture(tmp_path, kind)
+    if kind == "I16":
+        assert mode.startswith("I")  # a 16-bit greyscale image, not 8-bit
+    expected = Workspace.from_array(DEPTH_LEVELS[::-1] / 255.0 < threshold).occupancy
+    got = Workspace.from_image(str(path), threshold=threshold).occupancy
+    np.testing.assert_array_equal(got, expected)
+    if threshold == 0.5:
+        assert np.count_nonzero(got) == np.count_nonzero(DEPTH_LEVELS < 128)
+
+
+def test_from_image_16_bit_wall_at_20_percent_grey(tmp_path):
+    """The issue's case: a 16-bit wall at 20% grey blocks the cells the 8-bit one does."""
+    from PIL import Image
+
+    wall = np.zeros((40, 60), dtype=bool)
+    wall[5:35, 29:31] = True  # a vertical wall across the middle
+    p8, p16 = tmp_path / "w8.png", tmp_path / "w16.png"
+    Image.fromarray(np.where(wall, 51, 255).astype(np.uint8)).save(p8)
+    Image.fromarray(np.where(wall, 13107, 65535).astype(np.uint16)).save(p16)
+    a, b = Workspace.from_image(str(p8)), Workspace.from_image(str(p16))
+    assert np.count_nonzero(a.occupancy[1:-1, 1:-1]) == wall.sum() == 60
+    np.testing.assert_array_equal(b.occupancy, a.occupancy)
+    assert a.n_components == b.n_components == 1
+
+
+@pytest.mark.parametrize("bit_depth", [1, 2, 4, 8, 16])
+def test_from_image_grey_png_of_any_bit_depth(tmp_path, bit_depth):
+    """Black-and-white grey PNGs of 1, 2, 4, 8 and 16 bits read as the same map.
+
+    The 1-bit one is Pillow's mode "1"; the others are scaled by their white level.
+    """
+    top = max(2**bit_depth - 1, 1)
+    pixels = np.where(DEPTH_LEVELS < 128, 0, top)
+    path = tmp_path / f"grey{bit_depth}.png"
+    if bit_depth == 1:
+        from PIL import Image
+
+        Image.fromarray(pixels.astype(bool)).save(path)
+    else:
+        path.write_bytes(png_bytes(pixels, bit_depth, 0))
+    expected = Workspace.from_array(DEPTH_LEVELS[::-1] < 128).occupancy
+    np.testing.assert_array_equal(Workspace.from_image(str(path)).occupancy, expected)
+    # a mid grey (just under half) is blocked, just over half is free, at every depth
+    if bit_depth >= 2:
+        pixels2 = np.full(DEPTH_LEVELS.shape, top)
+        pixels2[2, 2], pixels2[2, 4] = top // 2, top // 2 + 1
+        path.write_bytes(png_bytes(pixels2, bit_depth, 0))
+        occ = Workspace.from_image(str(path)).occupancy
+        assert occ[2, 2] and not occ[2, 4]  # picture row 2 of 5 is grid row 2
+
+
+@pytest.mark.parametrize("mode", ["I", "F"])
+def test_from_image_refuses_pixels_without_a_white_level(tmp_path, mode):
+    """32-bit integer or float pictures (TIFF) have no white level: a clear ValueError.
+
+    ``convert("L")`` clipped them to 0-255, silently.
+    """
+    from PIL import Image
+
+    arr = np.where(DEPTH_LEVELS < 128, 0, 1000).astype(np.int32 if mode == "I" else np.float32)
+    path = tmp_path / "deep.tif"
+    Image.fromarray(arr).save(path)
+    with pytest.raises(ValueError, match=f"mode {mode!r}") as info:
+        Workspace.from_image(str(path))
+    assert "8- or 16-bit" in str(info.value)
+
+
+def test_grey_levels_of_a_16_bit_png_opened_as_mode_i():
+    """Older Pillow versions open 16-bit grey PNGs as mode "I" (0-65535): scaled as 16-bit."""
+    from PIL import Image
+
+    from pursuit_env.workspace import _grey_levels
+
+    im = Image.fromarray(DEPTH_LEVELS.astype(np.int32) * 257).convert("I")
+    assert im.mode == "I"
+    im.format = "PNG"
+    np.testing.assert_array_equal(_grey_levels(im), DEPTH_LEVELS / 255.0)
+
+
+# ------------------------------------------------------------------------ file-map errors
+
+
+@pytest.mark.parametrize("shape", [(0, 0), (0, 7), (6, 0)])
+def test_from_array_empty(shape):
+    """An empty array is named as empty (it said "width must be finite and > 0")."""
+    with pytest.raises(ValueError, match=r"blocked array is empty \(shape") as info:
+        Workspace.from_array(np.zeros(shape, dtype=bool))
+    assert "finite" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("make", "what"),
+    [
+        (lambda: Workspace.from_array(np.zeros((2, 9), dtype=bool), cell_size=0.5), "array"),
+        (lambda: Workspace.from_ascii("#########\n#########", cell_size=0.5), "ASCII map"),
+    ],
+)
+def test_file_map_too_small_hint_is_not_cell_size(make, what):
+    """A map too small in cells says that cell_size cannot change its grid."""
+    with pytest.raises(ValueError, match="too small") as info:
+        make()
+    msg = str(info.value)
+    assert what in msg and "2 x 9" in msg and "at least 3 x 3" in msg
+    assert "smaller cell_size" not in msg and "whatever the cell_size" in msg
+
+
+def test_file_map_too_large_hint_is_not_cell_size():
+    """A map larger than MAX_CELLS says to downsample or crop it, not to change cell_size."""
+    with pytest.raises(ValueError, match="exceeds the limit") as info:
+        Workspace.from_array(np.zeros((2049, 2049), dtype=bool))
+    msg = str(info.value)
+    assert f"{MAX_CELLS:,}" in msg and "2049 x 2049" in msg
+    assert "larger cell_size" not in msg and "downsample" in msg
+
+
+# ------------------------------------------------------------------------ ASCII text
+
+
+def test_from_ascii_accepts_a_leading_byte_order_mark():
+    """A UTF-8 BOM (U+FEFF) before the map is ignored (it said "rows differ in length")."""
+    ref = Workspace.from_ascii(AXES_ASCII)
+    for text in ("\ufeff" + AXES_ASCII, "\ufeff" + AXES_ASCII.lstrip("\n")):
+        np.testing.assert_array_equal(Workspace.from_ascii(text).occupancy, ref.occupancy)
+
+
+def test_from_ascii_refuses_a_byte_order_mark_inside():
+    """U+FEFF anywhere but the start is a bad character, named with its line."""
+    text = "#####\n\ufeff#...#\n#####"
+    with pytest.raises(ValueError, match="only '#' and '.'") as info:
+        Workspace.from_ascii(text)
+    assert "\\ufeff" in str(info.value) and "line 2" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        ("#####\n#...#\n\n#...#\n#####\n", 3),
+        ("\n#####\n#...#\n   \n#...#\n#####", 4),
+        ("#####\n#...#\n#...#\n\n\n#####\n", 4),
+    ],
+)
+def test_from_ascii_refuses_a_blank_line_inside(text, line):
+    """A blank line between rows is refused, naming it (it silently dropped the row)."""
+    with pytest.raises(ValueError, match=f"line {line} is blank"):
+        Workspace.from_ascii(text)
+
+
+def test_from_ascii_blank_lines_around_the_map_are_fine():
+    """Blank or white-space lines before the first row and after the last are ignored."""
+    core = "#####\n#...#\n#.#.#\n#####"
+    ref = Workspace.from_ascii(core)
+    for text in ("\n\n" + core + "\n\n", "   \n" + core + "\n    ", core + "\r\n", core):
+        np.testing.assert_array_equal(Workspace.from_ascii(text).occupancy, ref.occupancy)
+    assert ref.shape == (4, 5)
+
+
+# ------------------------------------------------------------------------ free-cell tables
+
+
+def test_random_free_points_computes_the_free_cells_once(monkeypatch):
+    """Repeated draws from a component do not rescan the grid (np.nonzero once, not per draw).
+
+    Reference: the draws are the same numbers as the formula ``np.nonzero(components == c)``,
+    one cell index and a (0.05, 0.95) offset per point.
+    """
+    ws = Workspace.from_ascii(TWO_ROOMS)
+    calls = []
+    real = np.nonzero
+
+    def counting(a):
+        calls.append(1)
+        return real(a)
+
+    monkeypatch.setattr(np, "nonzero", counting)
+    got = [ws.random_free_points(np.random.default_rng(s), 3, component=2) for s in range(50)]
+    got += [ws.random_free_points(np.random.default_rng(s), 2) for s in range(50)]
+    assert len(calls) <= 2, len(calls)
+    monkeypatch.setattr(np, "nonzero", real)
+    for s in range(50):
+        rng = np.random.default_rng(s)
+        iy, ix = np.nonzero(ws.components == 2)
+        pick = rng.integers(0, iy.size, size=3)
+        u = rng.uniform(0.05, 0.95, size=(3, 2))
+        ref = np.column_stack([(ix[pick] + u[:, 0]), (iy[pick] + u[:, 1])]) * ws.cell_size
+        np.testing.assert_array_equal(got[s], ref)
+
+
+@pytest.mark.parametrize("component", [3, 99, 1.5, -1, 0])
+def test_random_free_points_unknown_component(component):
+    """A label that is not a free component raises ValueError naming it."""
+    ws = Workspace.from_ascii(TWO_ROOMS)
+    with pytest.raises(ValueError, match="component"):
+        ws.random_free_points(np.random.default_rng(0), 1, component=component)
+
+
+def test_component_hull_and_diameter():
+    """The hull holds every free cell square of the component; the diameter is its width.
+
+    TWO_ROOMS: component 1 is the 3 x 3 room at x in [1, 4], y in [1, 4] (cell 1 m).
+    """
+    ws = Workspace.from_ascii(TWO_ROOMS)
+    c = int(ws.component_of(np.array([2.5, 2.5])))
+    hull = ws.component_hull(c)
+    assert sorted(map(tuple, hull.tolist())) == [(1.0, 1.0), (1.0, 4.0), (4.0, 1.0), (4.0, 4.0)]
+    assert ws.component_diameter(c) == pytest.approx(3.0 * math.sqrt(2.0))
+    assert ws.component_hull(c) is hull  # computed once
+    with pytest.raises(ValueError):
+        hull[0, 0] = 0.0
+    # an L-shaped room: the diameter is corner to corner of the L, less than its bbox diagonal
+    ell = Workspace.from_ascii(
+        """
+        #######
+        #.#####
+        #.#####
+        #.....#
+        #######
+        """
+    )
+    d = ell.component_diameter(1)
+    assert d == pytest.approx(math.hypot(5.0, 3.0))
+    pts = ell.random_free_points(np.random.default_rng(0), 2000)
+    far = np.linalg.norm(pts[:, None] - pts[None], axis=-1).max()
+    assert far <= d
+
+
+@pytest.mark.parametrize("threshold", [0.0, -0.5, 1.5, float("nan"), float("inf"), "dark"])
+def test_from_image_bad_threshold(tmp_path, threshold):
+    """A threshold outside (0, 1] raises ValueError naming it (NaN blocked nothing)."""
+    path, _ = depth_picture(tmp_path, "L8")
+    with pytest.raises(ValueError, match="threshold"):
+        Workspace.from_image(str(path), threshold=threshold)
