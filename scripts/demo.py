@@ -13,6 +13,7 @@ Run:  python scripts/demo.py [--seed 0] [--out-dir .] [--no-gif] [--evader-speed
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -55,15 +56,63 @@ def plot(ep: Episode, env, u_final: np.ndarray | None, out: Path) -> None:
     plt.close(fig)
 
 
+def _int_at_least(low: int):
+    """argparse type: an integer >= ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
+        return value
+
+    return parse
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def make_policies(ap: argparse.ArgumentParser, args: argparse.Namespace, env) -> tuple:
+    """The pursuer and evader of ``args``, each checked on ``env`` (``ap.error`` if not)."""
+    policies = []
+    for option, spec, agent_id in (
+        ("--pursuer", args.pursuer, "pursuer_0"),
+        ("--evader", args.evader, "evader_0"),
+    ):
+        team = agent_id.split("_")[0]
+        try:
+            policy = agents.from_spec(spec)
+            if policy.team not in ("any", team):
+                raise ValueError(f"it plays the {policy.team} team, not the {team}s")
+            env.reset(seed=args.seed)
+            agents.from_spec(spec).reset(env, agent_id)  # a spare: what reset checks
+        except (ImportError, OSError, TypeError, ValueError) as e:
+            ap.error(f"argument {option}: {spec}: {e}")
+        policies.append(policy)
+    return tuple(policies)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog="demo.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=_int_at_least(0), default=0, help="episode seed (>= 0)")
     ap.add_argument("--out-dir", default=".", help="where demo.png and demo.gif go")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF (faster)")
-    ap.add_argument("--evader-speed", type=float, default=1.0, help="m/s (the pursuer runs 1 m/s)")
-    ap.add_argument("--max-cycles", type=int, default=500)
+    ap.add_argument(
+        "--evader-speed", type=positive_float, default=1.0, help="m/s (the pursuer runs 1 m/s)"
+    )
+    ap.add_argument("--max-cycles", type=_int_at_least(1), default=500, help="steps of 0.1 s")
     ap.add_argument(
         "--pursuer", default="WavePursuer", help="policy spec, e.g. WavePursuer:ode=paper"
     )
@@ -73,13 +122,15 @@ def main(argv: list[str] | None = None) -> int:
         help="policy spec, e.g. LearnedPolicy:path=models/evader_ppo.zip (the shipped learned evader)",
     )
     args = ap.parse_args(argv)
-    out = Path(args.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-
     env = pursuit_evasion_v0.parallel_env(
         map="cluttered", evader_speed=args.evader_speed, max_cycles=args.max_cycles
     )
-    pursuer, evader = agents.from_spec(args.pursuer), agents.from_spec(args.evader)
+    pursuer, evader = make_policies(ap, args, env)
+    out = Path(args.out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        ap.error(f"argument --out-dir: cannot create {str(out)!r}: {e.strerror or e}")
     renderer = FrameRenderer(env.workspace, target_pixels=384, trail=120)
     frames: list[np.ndarray] = []
 

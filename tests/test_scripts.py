@@ -139,6 +139,30 @@ def test_demo_prints_outcome_and_writes_png_and_gif(tmp_path, capsys):
     assert (tmp_path / "demo.gif").read_bytes()[:6] == b"GIF89a"
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--seed", "-1"], "argument --seed: must be an integer >= 0"),  # a numpy traceback before
+        (["--max-cycles", "0"], "argument --max-cycles: must be an integer >= 1"),
+        (["--evader-speed", "0"], "argument --evader-speed: must be a finite number > 0"),
+        (["--evader-speed", "inf"], "argument --evader-speed: must be a finite number > 0"),
+        (["--pursuer", "NoSuchPursuer"], "argument --pursuer: NoSuchPursuer: unknown policy"),
+        (["--pursuer", "WavePursuer:damping=-1"], "argument --pursuer: WavePursuer:damping=-1: "),
+        (["--evader", "WavePursuer"], "argument --evader: WavePursuer: it plays the pursuer team"),
+        (["--evader", "LearnedPolicy:path=nope.zip"], "argument --evader: LearnedPolicy:path="),
+    ],
+)
+def test_demo_refuses_a_bad_argument_in_one_line_before_playing(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as e:
+        load_script("demo").main([*argv, "--out-dir", str(out), "--no-gif"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith(f"demo.py: error: {message}")
+    assert not out.exists()
+
+
 def test_benchmark_tables_do_not_depend_on_the_number_of_processes(tmp_path):
     bench = load_script("benchmark")
     args = [
@@ -178,7 +202,8 @@ def test_benchmark_spec_parsing():
 
 def test_demo_plays_the_shipped_learned_evader(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
-    args = ["--out-dir", str(tmp_path), "--max-cycles", "20", "--no-gif"]
+    # 300 steps, as in training: the time-remaining entry is part of the model's layout.
+    args = ["--out-dir", str(tmp_path), "--max-cycles", "300", "--no-gif"]
     assert (
         load_script("demo").main([*args, "--evader", "LearnedPolicy:path=models/evader_ppo.zip"])
         == 0
