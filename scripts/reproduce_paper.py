@@ -29,6 +29,12 @@ C  Fig. 18, the wave pursuer at 1.05 from B: do drops in the relative distance c
 D  Fig. 20, random evader (risk level 0.6) at 1.20 against the wave pursuer, cluttered
    map, terminate_on_capture=False, 90 s.
 
+``results.json`` is standard JSON: a number that is not finite (a median distance after
+closing in when the pursuer never closed in, a p-value with too few samples) is written as
+``null``, with the reason in a sibling key ``"<key>_reason"``. Worker processes start from
+a fresh interpreter (forkserver, else spawn), never as forks of this one (see
+``scripts/benchmark.py``).
+
 Run:  python scripts/reproduce_paper.py [--seeds 10] [--out-dir results/paper] [--quick]
       [--update-readme]
 """
@@ -36,11 +42,12 @@ Run:  python scripts/reproduce_paper.py [--seeds 10] [--out-dir results/paper] [
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import math
+import multiprocessing
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +58,7 @@ from scipy import stats
 import agents
 from pursuit_env import pursuit_evasion_v0
 from pursuit_env.analysis import bootstrap_mean_ci, wilson_interval
+from pursuit_env.jsonio import dumps, write_json
 from pursuit_env.rollout import Episode, run_episode
 
 #: The figures the script writes, by scenario (S: the sensitivity sweep).
@@ -63,6 +71,22 @@ FIGURES = {
 }
 LOCK_RADIUS = 1.5  # the paper's "one and a half meter or less" (Fig. 17)
 SAFE = 4.0  # the harmonic evader's safe distance (Figs. 14-15)
+
+#: Why a measured number can be undefined or infinite, by its key: results.json writes it
+#: as null with this text in ``"<key>_reason"`` (standard JSON has no NaN or Infinity).
+REASONS = {
+    "mean_capture_times_s": "null for a pursuer that captured the target in no episode "
+    "(no capture time to average)",
+    "relative_spread": "a pursuer captured the target in no episode, so the mean capture "
+    "times cannot be compared",
+    "p (wave tighter)": "the Mann-Whitney test needs at least 2 seeds",
+    "largest distance after closing (m), median": f"in at least half the episodes the wave "
+    f"pursuer never came within {LOCK_RADIUS} m, so there was no distance after closing "
+    "(infinite)",
+    "combined p (Fisher)": "no episode had enough samples with the evader moving (20) for a "
+    "correlation",
+    "B 1.05 late mean distance": "no distance was recorded in the second half of the episodes",
+}
 
 # ----------------------------------------------------------------------------- episodes
 
@@ -120,9 +144,36 @@ def play(run: Run) -> dict:
     return {"episode": ep}
 
 
+@contextlib.contextmanager
+def _importable_in_workers() -> Iterator[None]:
+    """Let fresh worker interpreters import this script by name while a pool runs.
+
+    Workers unpickle :func:`play` and :class:`Run` by module name: run as a script, the
+    module is ``__main__`` and multiprocessing re-runs it there; loaded by path (as the
+    tests do), its folder has to be on ``sys.path``, which workers copy.
+    """
+    here = str(Path(__file__).resolve().parent)
+    if __name__ == "__main__" or here in sys.path:
+        yield
+        return
+    sys.path.append(here)
+    try:
+        yield
+    finally:
+        sys.path.remove(here)
+
+
+def worker_pool(processes: int) -> ProcessPoolExecutor:
+    """Workers started from a fresh interpreter (forkserver, else spawn), not forks of this
+    process: a fork of a process that has used torch's OpenMP threads can hang."""
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    return ProcessPoolExecutor(processes, mp_context=ctx)
+
+
 def play_all(runs: list[Run], processes: int) -> list[Episode]:
     if processes > 1:
-        with ProcessPoolExecutor(processes) as ex:
+        with _importable_in_workers(), worker_pool(processes) as ex:
             out = list(ex.map(play, runs, chunksize=1))
     else:
         out = [play(r) for r in runs]
@@ -785,7 +836,7 @@ def report(claims: list[Claim], details: dict, sens: dict, meta: dict, out: Path
         "Per-cell numbers:",
         "",
         "```",
-        json.dumps(details, indent=1),
+        dumps(details, reasons=REASONS, indent=1),
         "```",
     ]
     text = "\n".join(md) + "\n"
@@ -796,8 +847,31 @@ def report(claims: list[Claim], details: dict, sens: dict, meta: dict, out: Path
         "details": details,
         "sensitivity": {f"a={a:g},gamma={g:g}": v for (a, g), v in sens.items()},
     }
-    (out / "results.json").write_text(json.dumps(payload, indent=1, default=float))
+    write_json(out / "results.json", with_list_reasons(payload), reasons=REASONS, indent=1)
     return text
+
+
+def with_list_reasons(obj):
+    """``obj`` with ``"<key>_reason"`` beside every list that holds a non-finite number.
+
+    :func:`pursuit_env.jsonio.write_json` gives a non-finite dict value a sibling reason,
+    but a list has no sibling key per entry: the reason for its nulls goes beside the list
+    (from :data:`REASONS`).
+    """
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            out[k] = with_list_reasons(v)
+            if isinstance(v, list | tuple) and any(map(_nonfinite, v)) and f"{k}_reason" not in obj:
+                out[f"{k}_reason"] = REASONS.get(k, "null where the value was not a finite number")
+        return out
+    if isinstance(obj, list | tuple):
+        return [with_list_reasons(v) for v in obj]
+    return obj
+
+
+def _nonfinite(x) -> bool:
+    return isinstance(x, float | np.floating) and not math.isfinite(x)
 
 
 README_START = "<!-- reproduce_paper:start -->"
@@ -820,14 +894,31 @@ def update_readme(text: str, out: Path, readme: Path) -> None:
     readme.write_text(s)
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog="reproduce_paper.py",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    ap.add_argument("--seeds", type=int, default=10, help="seeds per claim (>= 10 for a verdict)")
-    ap.add_argument("--max-cycles", type=int, default=900, help="steps of 0.1 s per episode")
+    ap.add_argument(
+        "--seeds", type=positive_int, default=10, help="seeds per claim (>= 1; >= 10 for a verdict)"
+    )
+    ap.add_argument(
+        "--max-cycles", type=positive_int, default=900, help="steps of 0.1 s per episode (>= 1)"
+    )
     ap.add_argument("--out-dir", default="results/paper")
-    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--processes", type=positive_int, default=2, help="worker processes (>= 1)")
     ap.add_argument(
         "--quick",
         action="store_true",
@@ -840,7 +931,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         seeds, max_cycles, grid = 2, 300, [(10.0, 2.0), (10.0, 12.0)]
     out = Path(args.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        ap.error(f"argument --out-dir: cannot create {str(out)!r}: {e.strerror or e}")
     ctx = Context(list(range(seeds)), args.processes, max_cycles, out)
     t0 = time.perf_counter()
     steps: list[tuple[str, Callable]] = []
