@@ -27,7 +27,10 @@ command, status, episodes played, time; standard JSON).
 its pursuer, evader, map, speed ratio and seed; ``--max-cycles``, ``--no-terminate`` and
 the package version must be those of ``metadata.json``), then writes the same tables as
 an uninterrupted run. It may add cells or seeds to a run, not drop them. Without
-``--resume``, an existing ``episodes.csv`` is replaced.
+``--resume``, the episodes of a finished run are replaced; those of an unfinished one
+(interrupted, failed) are refused with exit status 2, so a forgotten ``--resume`` loses
+nothing. The tables of an earlier run are removed when a run starts: they are written
+once every episode is in.
 
 Exit status: 0 done; 1 an episode failed (the episodes that finished are kept); 2 a bad
 argument; 130 interrupted (Ctrl-C; the episodes that finished are kept).
@@ -514,6 +517,23 @@ def resume_from(
     return {episode_key(r): r for r in old}, runs if isinstance(runs, list) else []
 
 
+def refuse_to_replace_unfinished(ap: argparse.ArgumentParser, out: Path) -> None:
+    """``ap.error`` when ``out`` holds the episodes of a run that did not finish: a run
+    without ``--resume`` would replace them. (A finished run, or files without this
+    script's metadata.json, are replaced as always.)"""
+    log = out / "episodes.csv"
+    try:
+        status = json.loads((out / "metadata.json").read_text())["runs"][-1]["status"]
+        n = log.read_bytes().count(b"\n") - 1
+    except (OSError, ValueError, KeyError, IndexError, TypeError):
+        return
+    if status != "complete" and n > 0:
+        ap.error(
+            f"argument --out-dir: {log} holds {n} episode(s) of an unfinished run ({status}); "
+            "pass --resume to play the rest, or remove it to start again"
+        )
+
+
 # ----------------------------------------------------------------------------- running
 
 
@@ -726,7 +746,8 @@ def parser() -> argparse.ArgumentParser:
         "--resume",
         action="store_true",
         help="play only the episodes not yet in OUT_DIR/episodes.csv (same settings; more "
-        "cells or seeds are fine), then write the tables; without it episodes.csv is replaced",
+        "cells or seeds are fine), then write the tables; without it a finished run's "
+        "episodes.csv is replaced and an unfinished one refused",
     )
     ap.add_argument("--no-plot", action="store_true")
     return ap
@@ -748,9 +769,15 @@ def main(argv: list[str] | None = None) -> int:
     ]
     out = Path(args.out_dir)
     make_out_dir(ap, out)
-    done, runs = resume_from(ap, args, out, jobs) if args.resume else ({}, [])
+    if args.resume:
+        done, runs = resume_from(ap, args, out, jobs)
+    else:
+        refuse_to_replace_unfinished(ap, out)
+        done, runs = {}, []
     todo = [j for j in jobs if episode_key(j) not in done]
     log = out / "episodes.csv"
+    for name in ("summary.csv", "summary.md", "capture_rate.png"):  # tables of another run
+        (out / name).unlink(missing_ok=True)
     command = "python scripts/benchmark.py " + shlex.join(
         argv if argv is not None else sys.argv[1:]
     )

@@ -158,16 +158,19 @@ def test_a_late_error_keeps_the_finished_episodes_and_resume_completes(
 
     out = tmp_path / "run"
     args = [*SMALL, "--processes", "1", "--out-dir", str(out)]
+    assert bench.main([*args, "--seeds", "1"]) == 0  # an earlier, finished run there
     monkeypatch.setattr(bench, "play", flaky)
     assert bench.main(args) == 1
     err = capsys.readouterr().err
     assert "RuntimeError: boom" in err and "--resume" in err.strip().splitlines()[-1]
     kept = rows(out / "episodes.csv")  # written as they finished, not at the end
     assert [(r["pursuer"], r["seed"]) for r in kept] == [("PurePursuit", "0"), ("PurePursuit", "1")]
-    assert not (out / "summary.md").exists()
+    assert not (out / "summary.md").exists()  # the earlier run's table is gone
     assert strict_json(out / "metadata.json")["runs"][-1]["status"] == "failed"
 
     monkeypatch.setattr(bench, "play", real)
+    last = refused(args, capsys)  # without --resume, the unfinished run is not replaced
+    assert "holds 2 episode(s) of an unfinished run (failed); pass --resume" in last
     assert bench.main([*args, "--resume"]) == 0
     assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(tmp_path / "ref")]) == 0
     for name in TABLES:
@@ -316,6 +319,17 @@ def test_a_large_learned_policy_does_not_hang_the_process_pool(tmp_path):
             pytest.fail(f"the benchmark with {n} process(es) hung")
     for name in TABLES:
         assert (tmp_path / "2" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
+
+
+def test_an_episode_failing_in_a_worker_stops_the_pool_and_keeps_the_rest():
+    good = [bench.Job("PurePursuit", "RandomEvader", "open", 1.0, s, 20, True) for s in range(6)]
+    bad = bench.Job("PurePursuit", "RandomEvader", "no-such-map", 1.0, 0, 20, True)
+    got = []
+    failures = bench.run_local([good[0], bad, *good[1:]], 2, os.getcwd(), got.append)
+    assert [(job, type(e)) for job, e in failures] == [(bad, ValueError)]
+    assert "unknown map 'no-such-map'" in str(failures[0][1])
+    seeds = [r.seed for r in got]
+    assert len(set(seeds)) == len(seeds) and set(seeds) <= set(range(6))
 
 
 def test_workers_import_the_script_loaded_by_path():
