@@ -155,7 +155,19 @@ class PursuitSim:
 
         Random starts are free, in the largest free component, each evader at least
         ``min_start_distance`` from every pursuer and teammates at least two capture radii
-        apart. Raises ValueError when no such layout is found in 10,000 draws.
+        apart. They are drawn one agent at a time (in ``agent_ids`` order), each agent
+        redrawn until it fits the agents already placed; an agent is never moved again.
+
+        Raises
+        ------
+        ValueError
+            At once, before any draw, when the layout is impossible: no two points of the
+            start component are ``min_start_distance`` apart (or two capture radii, for
+            two random teammates), or none is that far from a fixed start. At once, too,
+            when an agent already placed at random leaves no point far enough for the
+            next one. Otherwise when no layout is found in 10,000 draws. Each message
+            names the setting, the largest distance possible and what to change. The
+            draws made for a layout that succeeds are not affected by these checks.
         """
         cfg = self.config
         fixed = fixed or {}
@@ -164,6 +176,7 @@ class PursuitSim:
         pos = np.full((n, 2), np.nan)
         for k, xy in fixed.items():
             pos[self.agent_ids.index(k)] = ws.check_points(f"starts[{k!r}]", np.array(xy, float))
+        self._check_starts_possible(pos, fixed)
         tries = 0
         for i, aid in enumerate(self.agent_ids):
             if aid in fixed:
@@ -171,12 +184,18 @@ class PursuitSim:
             is_p = i < self.n_pursuers
             opp = slice(self.n_pursuers, n) if is_p else slice(0, self.n_pursuers)
             mates = slice(0, self.n_pursuers) if is_p else slice(self.n_pursuers, n)
+            self._check_room_left(i, pos, fixed)
             while True:
                 tries += 1
                 if tries > 10_000:
+                    diameter = ws.component_diameter(self.main_component)
                     raise ValueError(
-                        f"could not place {aid} at least min_start_distance={cfg.min_start_distance} m "
-                        f"from its opponents in map {ws.name!r}; lower min_start_distance or give starts"
+                        f"could not place {aid} at least min_start_distance="
+                        f"{cfg.min_start_distance} m from its opponents (and teammates "
+                        f"2 capture_radius = {2 * cfg.capture_radius} m apart) in 10,000 "
+                        f"draws in map {ws.name!r}, whose start component is "
+                        f"{diameter:.2f} m across at most; lower min_start_distance or give "
+                        f"starts"
                     )
                 p = ws.random_free_points(rng, 1, component=self.main_component)[0]
                 d_opp = np.linalg.norm(pos[opp] - p, axis=1)
@@ -187,6 +206,104 @@ class PursuitSim:
                     pos[i] = p
                     break
         return pos
+
+    # The checks below are necessary conditions only (a layout they pass may still fail
+    # in the draws), so they never refuse a layout the draws could find: points drawn in
+    # a cell keep a margin inside it, so they are always closer together than the hull of
+    # the component's cell squares allows. They draw nothing from the generator.
+
+    def _need(self, i: int, j: int) -> tuple[float, str, str]:
+        """Distance agent ``i`` must keep from agent ``j``, how to say it, and its setting."""
+        cfg = self.config
+        if (i < self.n_pursuers) != (j < self.n_pursuers):
+            d = cfg.min_start_distance
+            return d, f"min_start_distance={d} m", "min_start_distance"
+        d = 2 * cfg.capture_radius
+        return d, f"2 capture_radius = {d} m", "capture_radius"
+
+    def _farthest(self, point: np.ndarray) -> float:
+        """Largest distance from ``point`` to a point of the start component."""
+        v = self.workspace.component_hull(self.main_component)
+        return float(np.sqrt(((v - point) ** 2).sum(axis=1)).max())
+
+    def _span(self) -> float:
+        """The start component's larger bounding-box side: its diameter is at least this."""
+        x0, y0, x1, y1 = self.workspace.component_bounds(self.main_component)
+        return max(x1 - x0, y1 - y0)
+
+    def _check_starts_possible(self, pos: np.ndarray, fixed: dict) -> None:
+        """Refuse, before any draw, a random layout that no draw can complete."""
+        ws = self.workspace
+        ids, n_p = self.agent_ids, self.n_pursuers
+        rand = [i for i, aid in enumerate(ids) if aid not in fixed]
+        if not rand:
+            return
+        span = self._span()
+        rand_p = [i for i in rand if i < n_p]
+        rand_e = [i for i in rand if i >= n_p]
+        pairs = [(rand_p[0], rand_e[0])] if rand_p and rand_e else []
+        pairs += [(team[0], team[1]) for team in (rand_p, rand_e) if len(team) >= 2]
+        for i, j in pairs:  # two agents both drawn at random
+            need, what, setting = self._need(i, j)
+            if need <= span:  # some two points are at least span apart
+                continue
+            diameter = ws.component_diameter(self.main_component)
+            if diameter > need:
+                continue
+            if setting == "min_start_distance":
+                raise ValueError(
+                    f"{what} cannot be met in map {ws.name!r}: no two free points of its "
+                    f"start component (the largest free region, where random starts go) are "
+                    f"that far apart, the largest distance possible is {diameter:.2f} m; "
+                    f"lower min_start_distance to less than {diameter:.2f} m, give fixed "
+                    f"starts, or use a larger map"
+                )
+            kind = "pursuer" if i < n_p else "evader"
+            raise ValueError(
+                f"random {kind}s must start {what} apart, but no two free points of the "
+                f"start component of map {ws.name!r} are that far apart, the largest "
+                f"distance possible is {diameter:.2f} m; lower capture_radius, use fewer "
+                f"{kind}s, give fixed starts, or use a larger map"
+            )
+        for i in rand:  # a random agent and a fixed one
+            for j, aid in enumerate(ids):
+                if aid in fixed:
+                    self._check_from(i, j, pos[j], span, f"{aid}'s fixed start")
+
+    def _check_room_left(self, i: int, pos: np.ndarray, fixed: dict) -> None:
+        """Refuse, before drawing agent ``i``, when an agent placed at random leaves no room."""
+        span = self._span()
+        for j in range(i):
+            if self.agent_ids[j] not in fixed:
+                self._check_from(i, j, pos[j], span, f"{self.agent_ids[j]}, placed at random")
+
+    def _check_from(self, i: int, j: int, point: np.ndarray, span: float, who: str) -> None:
+        """Refuse when no point of the start component is far enough from agent ``j``."""
+        need, what, setting = self._need(i, j)
+        if need <= 0.5 * span:  # the farthest point is at least half the diameter away
+            return
+        far = self._farthest(point)
+        if far > need:
+            return
+        ws = self.workspace
+        x, y = (float(v) for v in point)
+        where = f"{who} at ({x:.2f}, {y:.2f})"
+        if who.endswith("placed at random"):
+            diameter = ws.component_diameter(self.main_component)
+            raise ValueError(
+                f"could not place {self.agent_ids[i]} at least {what} from {where}: the "
+                f"farthest free point of the start component is {far:.2f} m from there. "
+                f"Random starts are drawn one agent at a time and never moved, so this "
+                f"seed's layout cannot be finished; the largest distance possible in map "
+                f"{ws.name!r} is {diameter:.2f} m: lower {setting} well below it, or give "
+                f"starts"
+            )
+        raise ValueError(
+            f"cannot place {self.agent_ids[i]} at least {what} from {where} in map "
+            f"{ws.name!r}: the farthest free point of the start component is {far:.2f} m "
+            f"from it; lower {setting}, move that start, or give {self.agent_ids[i]} a start "
+            f"too"
+        )
 
     def reset(self, positions: np.ndarray, env: int = 0) -> None:
         """Start copy ``env``'s episode at ``positions`` ``(N, 2)`` (free points), at rest."""

@@ -492,3 +492,141 @@ def test_fields_stay_finite_along_random_target_paths(
             assert np.isfinite(getattr(sample, name)).all(), name
         assert np.isfinite(field.potential).all()
         assert field.reachable(pts).dtype == bool
+
+
+# =============================================================================
+# Map pictures at every bit depth, and random starts that cannot be placed (issue 15,
+# items 2 and 9). A separate block: its helpers are its own.
+# =============================================================================
+
+
+@reliable(25)
+@given(
+    data=st.data(),
+    ny=st.integers(3, 9),
+    nx=st.integers(3, 9),
+    threshold=st.floats(0.01, 1.0),
+)
+def test_pictures_read_alike_at_8_and_16_bits(data, ny, nx, threshold):
+    """Random grey levels saved as 8-bit grey, 16-bit grey (level x 257), RGB and RGBA
+    (random alpha) give one map: the cells whose level / 255 is below the threshold."""
+    import tempfile
+    from pathlib import Path
+
+    from PIL import Image
+
+    levels = np.array(
+        data.draw(st.lists(st.integers(0, 255), min_size=ny * nx, max_size=ny * nx)),
+        dtype=np.uint8,
+    ).reshape(ny, nx)
+    alpha = np.array(
+        data.draw(st.lists(st.integers(0, 255), min_size=ny * nx, max_size=ny * nx)),
+        dtype=np.uint8,
+    ).reshape(ny, nx)
+    assume((levels[1:-1, 1:-1] / 255.0 >= threshold).any())  # a free cell inside the wall
+    expected = Workspace.from_array(levels[::-1] / 255.0 < threshold).occupancy
+    rgb = np.repeat(levels[:, :, None], 3, axis=2)
+    pictures = {
+        "L": Image.fromarray(levels),
+        "I;16": Image.fromarray(levels.astype(np.uint16) * 257),
+        "RGB": Image.fromarray(rgb),
+        "RGBA": Image.fromarray(np.dstack([rgb, alpha])),
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind, im in pictures.items():
+            path = Path(tmp) / f"{kind.replace(';', '')}.png"
+            im.save(path)
+            got = Workspace.from_image(str(path), threshold=threshold).occupancy
+            np.testing.assert_array_equal(got, expected, err_msg=kind)
+
+
+def _starts_by_draws(sim, rng, fixed):
+    """The start draws without any early check: one agent at a time, 10,000 draws at most.
+
+    Returns the positions, or None when the draws run out.
+    """
+    ws, ids, n_p = sim.workspace, sim.agent_ids, sim.n_pursuers
+    cfg = sim.config
+    n = len(ids)
+    pos = np.full((n, 2), np.nan)
+    for k, xy in fixed.items():
+        pos[ids.index(k)] = xy
+    tries = 0
+    for i, aid in enumerate(ids):
+        if aid in fixed:
+            continue
+        opp = slice(n_p, n) if i < n_p else slice(0, n_p)
+        mates = slice(0, n_p) if i < n_p else slice(n_p, n)
+        while True:
+            tries += 1
+            if tries > 10_000:
+                return None
+            p = ws.random_free_points(rng, 1, component=sim.main_component)[0]
+            d_opp = np.linalg.norm(pos[opp] - p, axis=1)
+            d_mate = np.linalg.norm(pos[mates] - p, axis=1)
+            if (
+                not (d_opp < cfg.min_start_distance).any()
+                and not (d_mate < 2 * cfg.capture_radius).any()
+            ):
+                pos[i] = p
+                break
+    return pos
+
+
+@reliable(30)
+@given(
+    map_seed=st.integers(0, 2**16),
+    shape=st.tuples(st.integers(4, 16), st.integers(4, 16)),
+    density=st.floats(0.0, 0.5),
+    n_pursuers=st.integers(1, 3),
+    n_evaders=st.integers(1, 2),
+    min_start_distance=st.floats(0.0, 10.0),
+    capture_radius=st.floats(0.1, 1.5),
+    fix_first=st.booleans(),
+    seed=st.integers(0, 2**16),
+)
+def test_start_checks_never_change_a_layout_the_draws_find(
+    map_seed,
+    shape,
+    density,
+    n_pursuers,
+    n_evaders,
+    min_start_distance,
+    capture_radius,
+    fix_first,
+    seed,
+):
+    """The early refusals of impossible starts are exact in effect: where the plain draws
+    find a layout, sample_starts returns it bit for bit and leaves the generator in the
+    same state; where it refuses (at once or after the draws), the plain draws fail too."""
+    from pursuit_env.config import EnvConfig
+    from pursuit_env.sim import PursuitSim
+
+    blocked = np.random.default_rng(map_seed).random(shape) < density
+    try:
+        ws = Workspace.from_array(blocked, cell_size=0.5)
+    except ValueError:
+        assume(False)  # no free cell
+    cfg = EnvConfig(
+        map=ws,
+        n_pursuers=n_pursuers,
+        n_evaders=n_evaders,
+        min_start_distance=min_start_distance,
+        capture_radius=capture_radius,
+    )
+    sim = PursuitSim(cfg, ws)
+    fixed = {}
+    if fix_first:
+        fixed["pursuer_0"] = tuple(ws.random_free_points(np.random.default_rng(seed + 1), 1)[0])
+    ref_rng, rng = np.random.default_rng(seed), np.random.default_rng(seed)
+    ref = _starts_by_draws(sim, ref_rng, fixed)
+    try:
+        got = sim.sample_starts(rng, fixed)
+    except ValueError as exc:
+        event("refused at once" if "10,000" not in str(exc) else "refused after the draws")
+        assert ref is None, str(exc)
+        return
+    event("placed")
+    assert ref is not None
+    np.testing.assert_array_equal(got, ref)
+    assert rng.bit_generator.state == ref_rng.bit_generator.state

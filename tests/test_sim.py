@@ -329,3 +329,114 @@ def test_main_component_is_the_largest():
     for seed in range(5):
         pos = sim.sample_starts(np.random.default_rng(seed))
         assert (ws.component_of(pos) == big).all()
+
+
+# ------------------------------------------------------------------ unsatisfiable starts
+
+
+def rng_state(rng: np.random.Generator) -> dict:
+    return rng.bit_generator.state
+
+
+def test_unsatisfiable_start_distance_fails_before_any_draw():
+    """min_start_distance above the start component's diameter fails at once.
+
+    The open 12 x 8 m room's free cells span 11.5 x 7.5 m (diameter 13.73 m). It took
+    10,000 draws to fail; now no draw is made and the message says how far is possible.
+    """
+    sim = make_sim(open_ws(), min_start_distance=40.0)
+    rng = np.random.default_rng(0)
+    before = rng_state(rng)
+    with pytest.raises(ValueError, match=r"min_start_distance=40\.0") as info:
+        sim.sample_starts(rng)
+    assert rng_state(rng) == before  # no draw: the failure is known before sampling
+    msg = str(info.value)
+    assert "13.73 m" in msg  # the largest distance between two free points
+    assert "lower min_start_distance" in msg and "starts" in msg
+
+
+def test_unsatisfiable_start_distance_on_a_fine_grid_is_immediate():
+    """The issue's case at 1024^2 cells: a 2.048 m map with the default 8 m took 56 s."""
+    from pursuit_env import pursuit_evasion_v0
+
+    ws = Workspace(2.048, 2.048, 0.002)
+    assert ws.shape == (1024, 1024)
+    env = pursuit_evasion_v0.parallel_env(map=ws)
+    with pytest.raises(ValueError, match=r"min_start_distance=8\.0") as info:
+        env.reset(seed=0)
+    assert "2.89 m" in str(info.value)
+    assert rng_state(env._rng) == rng_state(np.random.default_rng(0))
+
+
+def test_unsatisfiable_distance_from_a_fixed_start():
+    """A fixed pursuer at the centre of the room leaves no point 8 m away: at once."""
+    sim = make_sim(open_ws(), min_start_distance=8.0)
+    rng = np.random.default_rng(0)
+    before = rng_state(rng)
+    with pytest.raises(ValueError, match="pursuer_0") as info:
+        sim.sample_starts(rng, {"pursuer_0": (6.0, 4.0)})
+    assert rng_state(rng) == before
+    msg = str(info.value)
+    assert "min_start_distance=8.0" in msg and "evader_0" in msg
+    assert f"{np.hypot(5.75, 3.75):.2f} m" in msg  # the farthest corner of the free cells
+
+
+def test_unsatisfiable_teammate_spacing():
+    """Two pursuers 2 capture radii apart cannot fit in a 2 x 1 m pocket: at once."""
+    ws = Workspace.from_ascii(
+        """
+        ####
+        #..#
+        ####
+        """
+    )
+    sim = make_sim(ws, n_pursuers=2, capture_radius=1.5)
+    rng = np.random.default_rng(0)
+    before = rng_state(rng)
+    with pytest.raises(ValueError, match="capture_radius") as info:
+        sim.sample_starts(rng)
+    assert rng_state(rng) == before
+    assert f"{np.hypot(2.0, 1.0):.2f} m" in str(info.value)
+
+
+def test_start_after_an_unlucky_placement_fails_at_once():
+    """An evader that cannot be far enough from the pursuer already placed fails at once.
+
+    Starts are drawn one agent at a time. In the 12 x 8 m room with 13 m, a pursuer drawn
+    away from the corners leaves no point 13 m away: the next draw fails without 10,000
+    tries, naming the placed pursuer. (Seed 0 puts it there; the layout is possible.)
+    """
+    sim = make_sim(open_ws(), min_start_distance=13.0)
+    rng = np.random.default_rng(0)
+    p = open_ws().random_free_points(np.random.default_rng(0), 1)[0]
+    assert np.hypot(max(p[0] - 0.25, 11.75 - p[0]), max(p[1] - 0.25, 7.75 - p[1])) < 13.0
+    with pytest.raises(ValueError, match="placed at random") as info:
+        sim.sample_starts(rng)
+    msg = str(info.value)
+    assert "pursuer_0" in msg and "evader_0" in msg and "13.73 m" in msg
+    # one draw (the pursuer's) was made, not 10,000
+    ref = np.random.default_rng(0)
+    open_ws().random_free_points(ref, 1)
+    assert rng_state(rng) == rng_state(ref)
+
+
+def test_satisfiable_starts_near_the_diameter_still_succeed():
+    """A distance just under the largest possible is not refused by the quick test."""
+    ws = Workspace.from_ascii(
+        """
+        ##########
+        #........#
+        ##########
+        """
+    )  # free cells span 8 x 1 m: diameter 8.06 m, sample points up to ~7.96 m apart
+    sim = make_sim(ws, min_start_distance=7.0, capture_radius=0.2)
+    ok = 0
+    for seed in range(40):
+        try:
+            pos = sim.sample_starts(np.random.default_rng(seed))
+        except ValueError as exc:
+            assert "placed at random" in str(exc)
+            continue
+        ok += 1
+        assert np.linalg.norm(pos[0] - pos[1]) >= 7.0
+    assert ok > 0
