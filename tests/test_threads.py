@@ -21,6 +21,9 @@ import argparse
 import json
 import subprocess
 import sys
+import threading
+import time
+from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -162,12 +165,73 @@ def test_threads_sharing_one_green_cache_get_the_single_thread_values():
     assert report["differ"] == [], f"tasks {report['differ'][:20]} gave other values"
 
 
+class _YieldingDict(OrderedDict):
+    """An OrderedDict that sleeps (lets other threads run) just before a move to the end
+    and between the items of ``values()``: the windows a lock must cover, made wide."""
+
+    def move_to_end(self, key: Any, last: bool = True) -> None:
+        time.sleep(1e-4)
+        super().move_to_end(key, last)
+
+    def values(self):  # type: ignore[override]
+        for v in super().values():
+            time.sleep(1e-4)
+            yield v
+
+
+def test_operator_registry_under_threads(monkeypatch):
+    """Threads look up, factor, register and evict the operators of one map (more starts
+    than are kept) while listing them: no KeyError, no "mutated during iteration", and
+    threads asking for a new operator at once all get the one registered.
+
+    In-process: the registry is plain Python (no compiled kernel runs here). Before the
+    lock, this raised one of the two errors within a few hundred calls."""
+    from pursuit_env.fields import harmonic
+    from pursuit_env.maps import make_map
+
+    monkeypatch.setattr(harmonic, "OrderedDict", _YieldingDict)
+    monkeypatch.setattr(harmonic, "COLUMN_CACHE_BYTES", 0)  # cheap caches
+    ws = make_map("open", cell_size=2.0)  # 10 x 10
+    starts = np.flatnonzero(ws.free.ravel())
+
+    def hammer(t: int) -> None:
+        rng = np.random.default_rng(t)
+        for k in rng.choice(starts[:8], 150):
+            op = harmonic._operator(ws, "neumann", int(k), 0.0)
+            assert not op.unknown.ravel()[k]  # the operator of that start (pinned)
+            harmonic.operator_cache_info()
+
+    threads = 4
+    with ThreadPoolExecutor(threads) as pool:
+        for job in [pool.submit(hammer, t) for t in range(threads)]:
+            job.result()
+    assert len(harmonic._OPERATORS[ws]) == harmonic._MAX_OPERATORS
+    build = harmonic.build_operator
+
+    def slow_build(*args: Any) -> Any:  # every thread misses before the first registers
+        time.sleep(0.05)
+        return build(*args)
+
+    monkeypatch.setattr(harmonic, "build_operator", slow_build)
+    barrier = threading.Barrier(threads)
+
+    def first_request(_: int) -> Any:
+        barrier.wait()
+        return harmonic._operator(ws, "neumann", int(starts[-1]), 0.0)
+
+    with ThreadPoolExecutor(threads) as pool:
+        ops = list(pool.map(first_request, range(threads)))
+    assert all(op is ops[0] for op in ops)  # one operator, so one Green's cache
+    assert harmonic._OPERATORS[ws][("neumann", int(starts[-1]), 0.0)] is ops[0]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("workload", sorted(PAIRS))
 def test_threads_stress_small_cache(workload):
-    """Heavier: 24 full episodes over 4 threads, with a Green's cache of 64 vectors, so the
-    threads evict each other's vectors at almost every step; BVP-2 also evicts operators."""
-    args = ["--episodes", "24", "--threads", "4", "--steps", "500", "--cache-bytes", "0"]
+    """Heavier: 24 full episodes over 4 threads, with Green's caches of 2 MB (about 350
+    vectors at 128^2, against reads of up to 256 at once), so the threads evict each
+    other's vectors every few steps; BVP-2 also evicts operators."""
+    args = ["--episodes", "24", "--threads", "4", "--steps", "500", "--cache-bytes", "2000000"]
     report = check_child(run_child(workload, *args, timeout=1800.0))
     assert report["episodes"] == 24
     assert report["differ"] == []
