@@ -300,7 +300,7 @@ def read_episodes(path: Path) -> list[Result]:
             fh.truncate(keep)
         data = data[:keep]
         print(f"note: cut an incomplete last row off {path}", file=sys.stderr)
-    lines = data.decode().splitlines()
+    lines = data.decode("utf-8").splitlines()
     if not lines:
         return []
     reader = csv.DictReader(lines)
@@ -323,7 +323,7 @@ def read_episodes(path: Path) -> list[Result]:
 def write_episodes(path: Path, results: Sequence[Result]) -> None:
     """Write ``results`` to ``path`` in their order, through a temporary file (atomic)."""
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as fh:
+    with open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         w.writerows(asdict(r) for r in results)
@@ -801,7 +801,7 @@ def main(argv: list[str] | None = None) -> int:
     save_metadata()
     bar = progress(len(todo))
     ray_cpus = 0
-    with open(log, "a" if done else "w", newline="") as fh:
+    with open(log, "a" if done else "w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, fieldnames=COLUMNS)
         if not done:
             writer.writeheader()
@@ -860,7 +860,7 @@ def main(argv: list[str] | None = None) -> int:
     results = [done[episode_key(j)] for j in jobs]
     write_episodes(log, results)  # the matrix's order, whatever order they finished in
     rows = summarise(results)
-    with open(out / "summary.csv", "w", newline="") as fh:
+    with open(out / "summary.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
