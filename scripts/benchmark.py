@@ -395,9 +395,8 @@ def refuse_duplicates(
     for v in values:
         k = identity(v)
         if k in first:
-            same = (
-                f"{v!r} is given twice" if first[k] == v else f"{first[k]!r} and {v!r} are the same"
-            )
+            a, b = (f"{x:g}" if isinstance(x, float) else repr(x) for x in (first[k], v))
+            same = f"{b} is given twice" if a == b else f"{a} and {b} are the same"
             ap.error(
                 f"argument {option}: {same}; give each once (a repeated value would count a "
                 "cell's episodes twice)"
