@@ -13,7 +13,8 @@ timesteps and each team's mean episode return. Outputs in ``<out-dir>/<run-name>
 ``checkpoint/`` (``algo.save()`` after the last iteration; ``RLlibPolicy:path=...`` plays
 a team from it), ``checkpoint_<iteration>/`` every ``--checkpoint-every`` iterations,
 ``progress.csv`` (one row per iteration) and ``config.json`` (the arguments, the command,
-versions and timings).
+versions and timings; standard JSON, a non-finite number written as ``null`` with a
+``<key>_reason`` beside it).
 
 Examples:
 
@@ -38,6 +39,7 @@ from typing import Any
 
 import agents
 from agents.rllib import TEAMS, init_ray, make_rllib_env, policy_mapping_fn
+from pursuit_env.jsonio import write_json
 
 #: The name the env is registered under with Ray Tune.
 ENV_NAME = "pursuit_evasion_v0"
@@ -238,6 +240,26 @@ def progress_line(row: dict[str, Any], learned: list[str]) -> str:
     )
 
 
+#: Why a non-finite value of config.json became null (keys as in the arguments).
+CONFIG_REASONS = {"time_budget_s": "no time budget (inf)"}
+
+
+def write_config(run_dir: str | Path, meta: dict[str, Any]) -> Path:
+    """Write ``meta`` as ``<run_dir>/config.json``, standard JSON; return the path.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The run's folder (it exists).
+    meta : dict
+        The run's record. A value JSON has no type for is written as its ``str`` (as
+        before); a non-finite number becomes ``null`` with a ``<key>_reason`` beside it
+        (:func:`pursuit_env.jsonio.write_json`).
+    """
+    plain = json.loads(json.dumps(meta, default=str))  # NaN and inf survive as floats
+    return write_json(Path(run_dir) / "config.json", plain, reasons=CONFIG_REASONS)
+
+
 def init_modules(algo: Any, path: str | Path, learned: list[str]) -> list[str]:
     """Load the team modules of checkpoint ``path`` into ``algo``; the teams loaded."""
     from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE
@@ -339,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
         "cpus": cpus,
         "num_env_runners": runners,
     }
-    (run_dir / "config.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
+    write_config(run_dir, meta)
     print(
         f"{len(rows)} iteration(s), {meta['timesteps']:,} env steps in {train_s:.1f} s; "
         f"checkpoint: {ckpt}"
