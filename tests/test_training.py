@@ -5,9 +5,13 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import math
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import gymnasium
@@ -64,12 +68,37 @@ def test_ppo_run_saves_model_config_evaluations_and_checkpoints(ppo_run):
     assert cfg["training"]["stopped_by"] == "total_timesteps"
     assert cfg["training"]["episodes"] >= 2048 // 51  # every episode lasts <= 50 steps
     assert "WavePursuer" in cfg["opponents"]["pursuer_0"]
+    assert cfg["training"]["interrupted"] is False
     assert sorted(p.name for p in (ppo_run / "checkpoints").iterdir()) == [
+        "ppo_1024_steps.json",
         "ppo_1024_steps.zip",
+        "ppo_2048_steps.json",
         "ppo_2048_steps.zip",
     ]
     evals = np.load(ppo_run / "eval" / "evaluations.npz")
     assert list(evals["timesteps"]) == [1024, 2048] and evals["results"].shape == (2, 2)
+    assert (ppo_run / "eval" / "best_model.zip").is_file()
+
+
+def test_every_checkpoint_and_the_best_model_have_their_json(ppo_run):
+    """Item 8: LearnedPolicy checks team and layout of a checkpoint as of the final model."""
+    final = json.loads((ppo_run / "model.json").read_text())
+    for steps in (1024, 2048):
+        cp = ppo_run / "checkpoints" / f"ppo_{steps}_steps.zip"
+        cfg = strict_json(cp.with_suffix(".json"))
+        assert cfg["saved"] == {"as": "checkpoint", "timesteps": steps}
+        assert cfg["training"]["timesteps"] == steps
+        for key in ("algo", "learner", "env_config", "observation_shape", "args", "opponents"):
+            assert cfg[key] == final[key], key
+        pol = agents.LearnedPolicy(cp)
+        assert pol.trained_as == "evader_0" and pol.unchecked_layout_keys == ()
+    best = strict_json(ppo_run / "eval" / "best_model.json")
+    assert best["saved"]["as"] == "best_model" and best["saved"]["timesteps"] in (1024, 2048)
+    assert math.isfinite(best["saved"]["mean_reward"])
+    env = pursuit_evasion_v0.parallel_env(map="open", max_cycles=60)  # trained at 50
+    pol = agents.LearnedPolicy(ppo_run / "eval" / "best_model.zip")
+    with pytest.raises(ValueError, match="max_cycles 50 in training, 60 here"):
+        run_episode(env, {"pursuer_0": agents.WavePursuer(), "evader_0": pol}, seed=0)
 
 
 def test_trained_model_plays_through_learned_policy_and_benchmark(ppo_run, tmp_path, capsys):
@@ -158,11 +187,231 @@ def test_sac_smoke_and_algorithm_detection_without_config(train, tmp_path):
     assert a.dtype == np.float32 and a.shape == (2,) and np.all(np.abs(a) <= 1)
 
 
-def test_bad_args_are_clear(train, tmp_path):
-    with pytest.raises(SystemExit, match="env-kwargs"):
-        train(["--env-kwargs", "{map: open}", "--out-dir", str(tmp_path)])
-    with pytest.raises(SystemExit):
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--n-envs", "0"], "--n-envs must be an integer >= 1, got 0"),
+        (["--seed", "-1"], "--seed must be an integer in [0, 4294967295], got -1"),
+        (["--eval-seed-offset", "-5"], "--eval-seed-offset: the evaluation seed"),
+        (["--env-kwargs", "[1]"], "--env-kwargs must be a JSON object"),
+        (["--env-kwargs", "{map: open}"], "--env-kwargs is not valid JSON"),
+        (["--env-kwargs", '{"n_rays": -1}'], "n_rays must be an integer in [0, 360], got -1"),
+        (["--env-kwargs", '{"bogus": 1}'], "unknown configuration key(s) ['bogus']"),
+        (["--opponent-kwargs", "null"], "--opponent-kwargs must be a JSON object"),
+        (["--learner", "evader_7"], "learner 'evader_7' is not an agent"),
+        (["--total-timesteps", "0"], "--total-timesteps must be an integer >= 1, got 0"),
+        (["--time-budget-s", "nan"], "--time-budget-s must be a number >= 0"),
+        (["--net-arch", "64", "0"], "--net-arch must be layer sizes >= 1, got [64, 0]"),
+        (["--gamma", "1.5"], "--gamma must be a finite number in [0, 1], got 1.5"),
+        (["--n-steps", "1", "--n-envs", "1"], "--n-steps x --n-envs must be > 1"),
+        (["--vec-env", "batched", "--env-kwargs", '{"observe_field": true}'], "observe_field"),
+    ],
+)
+def test_bad_args_exit_2_with_one_line_and_no_run_folder(train, tmp_path, capsys, argv, message):
+    """Item 10: every argument is checked before anything is made."""
+    out = tmp_path / "runs"
+    small = ["--total-timesteps", "64", "--n-steps", "32", "--batch-size", "32", "--n-envs", "1"]
+    small += ["--eval-freq", "0", "--checkpoint-freq", "0", "--env-kwargs", OPEN]
+    small += ["--out-dir", str(out), "--run-name", "bad", "--no-progress-bar"]
+    code = train([*small, *argv])  # the case's arguments last: theirs win
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_bad_args_out_dir_a_file_and_argparse(train, tmp_path, capsys):
+    afile = tmp_path / "f"
+    afile.write_text("")
+    assert train(["--out-dir", str(afile / "sub"), "--no-progress-bar"]) == 2
+    assert "--out-dir" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
         train(["--algo", "dqn"])
+    assert e.value.code == 2
+
+
+# --- item 5: captures of either team -------------------------------------------------------
+
+#: Every episode ends by capture at the first step: the agents start 1 m apart, 2 m capture.
+CAUGHT = {
+    "map": "open",
+    "max_cycles": 50,
+    "capture_radius": 2.0,
+    "starts": {"pursuer_0": [5, 5], "evader_0": [6, 5]},
+}
+#: No episode can end by capture: 5 steps of 0.1 m from at least 8 m apart.
+FREE = {"map": "open", "max_cycles": 5}
+
+
+@pytest.mark.parametrize("vec_env", ["subproc", "batched"])
+@pytest.mark.parametrize(
+    ("env_id", "opponents"),
+    [("PursuitEnv/Pursue-v0", "HarmonicEvader"), ("PursuitEnv/Evade-v0", "PurePursuit")],
+)
+def test_captures_are_counted_for_either_team(train, tmp_path, capsys, vec_env, env_id, opponents):
+    for name, env_kwargs, caught in (("c", CAUGHT, True), ("f", FREE, False)):
+        if not caught and vec_env == "batched":
+            continue
+        argv = [
+            "--env-id", env_id, "--opponents", opponents, "--env-kwargs", json.dumps(env_kwargs),
+            "--total-timesteps", "128", "--n-steps", "64", "--batch-size", "32",
+            "--n-envs", "2" if vec_env == "batched" else "1", "--vec-env", vec_env,
+            "--eval-freq", "0", "--checkpoint-freq", "0", "--out-dir", str(tmp_path),
+            "--run-name", name, "--no-progress-bar",
+        ]  # fmt: skip
+        assert train(argv) == 0
+        tr = json.loads((tmp_path / name / "model.json").read_text())["training"]
+        assert tr["episodes"] >= 25
+        assert tr["captures"] == (tr["episodes"] if caught else 0), tr
+        assert f"{tr['episodes']} episodes, {tr['captures']} captures" in capsys.readouterr().out
+
+
+def test_pursuer_captures_without_terminate_on_capture_are_not_counted(train, tmp_path, capsys):
+    """Nothing tells a pursuer's episode that ran to max_cycles whether it caught the evader."""
+    env_kwargs = {**CAUGHT, "terminate_on_capture": False, "max_cycles": 4}
+    argv = [
+        "--env-id", "PursuitEnv/Pursue-v0", "--opponents", "RandomEvader",
+        "--env-kwargs", json.dumps(env_kwargs), "--total-timesteps", "64", "--n-steps", "32",
+        "--batch-size", "32", "--n-envs", "1", "--eval-freq", "0", "--checkpoint-freq", "0",
+        "--out-dir", str(tmp_path), "--run-name", "n", "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv) == 0
+    tr = strict_json(tmp_path / "n" / "model.json")["training"]
+    assert tr["captures"] is None and "terminate_on_capture=False" in tr["captures_reason"]
+    assert tr["episodes"] == 16 and "captures not counted" in capsys.readouterr().out
+
+
+# --- item 8: Ctrl-C keeps the model ----------------------------------------------------------
+
+
+def strict_json(path: Path) -> dict:
+    """``path`` parsed by a strict parser: NaN, Infinity and -Infinity are refused."""
+
+    def refuse(name: str):
+        raise ValueError(f"{path} is not standard JSON: it holds {name}")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def test_interrupt_saves_the_model_and_json_and_returns_130(train, tmp_path, capsys):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CtrlC(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 200:
+                raise KeyboardInterrupt
+            return True
+
+    argv = [
+        "--env-kwargs", OPEN, "--total-timesteps", "100000", "--n-steps", "64",
+        "--batch-size", "64", "--n-envs", "2", "--eval-freq", "128", "--n-eval-episodes", "1",
+        "--checkpoint-freq", "128", "--out-dir", str(tmp_path), "--run-name", "i",
+        "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv, callbacks=[CtrlC()]) == 130
+    run = tmp_path / "i"
+    cfg = strict_json(run / "model.json")
+    tr = cfg["training"]
+    assert tr["interrupted"] is True and tr["stopped_by"] == "interrupt"
+    assert tr["timesteps"] == 200 and tr["episodes"] >= 2
+    assert "interrupted at 200 steps" in capsys.readouterr().out
+    assert agents.LearnedPolicy(run / "model.zip").trained_as == "evader_0"
+    assert (run / "checkpoints" / "ppo_128_steps.json").is_file()
+    assert (run / "eval" / "best_model.json").is_file()
+    assert not list(run.rglob(".*.tmp*"))  # no half-written file left
+
+
+def test_interrupt_before_training_saves_nothing_and_returns_130(tmp_path, capsys, monkeypatch):
+    mod = load_script("train_evader")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mod, "make_venv", interrupted)
+    argv = [
+        "--env-kwargs",
+        OPEN,
+        "--out-dir",
+        str(tmp_path),
+        "--run-name",
+        "b",
+        "--no-progress-bar",
+    ]
+    assert mod.main(argv) == 130
+    assert "interrupted before training started; nothing saved" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
+
+
+def test_ctrl_c_in_a_terminal_saves_the_model_and_exits_130(tmp_path):
+    """The real thing: SIGINT to the process group (the script and its env workers).
+
+    The child starts with Python's default SIGINT handler whatever this process has (a
+    shell's background job ignores SIGINT, and an ignored signal is inherited).
+    """
+    script = str(ROOT / "scripts" / "train_evader.py")
+    args = [
+        "--env-kwargs", OPEN, "--total-timesteps", "1000000", "--time-budget-s", "120",
+        "--n-steps", "64", "--batch-size", "64", "--n-envs", "2", "--eval-freq", "0",
+        "--checkpoint-freq", "0", "--out-dir", str(tmp_path), "--run-name", "c",
+        "--no-progress-bar",
+    ]  # fmt: skip
+    boot = (
+        "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        f"sys.argv = {[script, *args]!r}; runpy.run_path({script!r}, run_name='__main__')"
+    )
+    with subprocess.Popen(
+        [sys.executable, "-c", boot],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+    ) as proc:
+        try:
+            line = proc.stdout.readline()  # the script says when it starts learning
+            assert line.startswith("training "), f"no start line, got {line!r}"
+            time.sleep(3.0)  # some steps and at least one update (128 steps a rollout)
+            os.killpg(proc.pid, signal.SIGINT)
+            out, err = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.communicate()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    tr = strict_json(tmp_path / "c" / "model.json")["training"]
+    assert tr["interrupted"] is True and tr["stopped_by"] == "interrupt" and tr["timesteps"] > 0
+    assert f"interrupted at {tr['timesteps']} steps" in out
+    agents.LearnedPolicy(tmp_path / "c" / "model.zip")
+
+
+# --- item 4: standard JSON -------------------------------------------------------------------
+
+
+def test_model_and_checkpoint_json_are_standard_json_with_an_infinite_argument(train, tmp_path):
+    argv = [
+        "--env-kwargs", OPEN, "--total-timesteps", "128", "--n-steps", "64", "--batch-size", "64",
+        "--n-envs", "1", "--time-budget-s", "inf", "--eval-freq", "0", "--checkpoint-freq", "128",
+        "--out-dir", str(tmp_path), "--run-name", "j", "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv) == 0
+    for path in (tmp_path / "j" / "model.json", tmp_path / "j" / "checkpoints" / "ppo_128_steps.json"):  # fmt: skip
+        cfg = strict_json(path)
+        assert cfg["args"]["time_budget_s"] is None
+        assert "no time budget" in cfg["args"]["time_budget_s_reason"]
+
+
+def test_rllib_config_json_is_standard_json(tmp_path):
+    rllib = load_script("train_rllib")
+    meta = {"args": {"time_budget_s": math.inf, "lr": 3e-4}, "train_s": math.nan, "cpus": 2}
+    path = rllib.write_config(tmp_path, meta)
+    assert path == tmp_path / "config.json"
+    cfg = strict_json(path)
+    assert cfg["args"] == {
+        "time_budget_s": None,
+        "time_budget_s_reason": "no time budget (inf)",
+        "lr": 3e-4,
+    }
+    assert cfg["train_s"] is None and cfg["train_s_reason"] and cfg["cpus"] == 2
 
 
 def test_help_comes_from_field_docstrings():
