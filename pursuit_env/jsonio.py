@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -42,6 +44,18 @@ def _is_nonfinite(x: Any) -> bool:
         return False
 
 
+_LIST_REASON = "null where the value was not a finite number"
+
+
+def _holds_nonfinite(x: Any) -> bool:
+    """True for a list, tuple or array holding a non-finite number at any depth."""
+    if hasattr(x, "tolist") and not isinstance(x, str | bytes) and not _is_nonfinite(x):
+        x = x.tolist()
+    if isinstance(x, list | tuple):
+        return any(_is_nonfinite(v) or _holds_nonfinite(v) for v in x)
+    return False
+
+
 def to_strict_json(obj: Any, reasons: Mapping[str, str] | None = None) -> Any:
     """Return ``obj`` with every non-finite float replaced by ``None``.
 
@@ -59,8 +73,10 @@ def to_strict_json(obj: Any, reasons: Mapping[str, str] | None = None) -> Any:
     -------
     object
         Plain Python data that ``json.dumps(..., allow_nan=False)`` accepts. A non-finite
-        number inside a list becomes ``None`` there (a list has no sibling key); a
-        dict value ``v`` at key ``k`` becomes ``None`` with ``k + "_reason"`` added.
+        dict value at key ``k`` becomes ``None`` with ``k + "_reason"`` beside it; a list
+        (or array) at key ``k`` that holds non-finite numbers keeps its place, with each of
+        them ``None``, and gets one ``k + "_reason"`` for all. Where the mapping already
+        holds a ``k + "_reason"``, that one is kept.
     """
     reasons = dict(reasons or {})
 
@@ -70,9 +86,15 @@ def to_strict_json(obj: Any, reasons: Mapping[str, str] | None = None) -> Any:
             for k, v in x.items():
                 if _is_nonfinite(v):
                     out[k] = None
-                    out[f"{k}_reason"] = reasons.get(str(k), _DEFAULT_REASON[_kind(float(v))])
+                    reason = reasons.get(str(k), _DEFAULT_REASON[_kind(float(v))])
                 else:
                     out[k] = walk(v)
+                    if not _holds_nonfinite(v):
+                        continue
+                    reason = reasons.get(str(k), _LIST_REASON)
+                # A reason the data already carries beside the key is kept, not overwritten.
+                if f"{k}_reason" not in x:
+                    out[f"{k}_reason"] = reason
             return out
         if isinstance(x, list | tuple):
             return [walk(v) for v in x]
@@ -110,7 +132,13 @@ def write_json(
     """
     path = Path(path)
     text = dumps(obj, reasons=reasons, indent=indent) + "\n"
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    # A unique temporary per writer, so two writers of one path never share one.
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path

@@ -847,31 +847,8 @@ def report(claims: list[Claim], details: dict, sens: dict, meta: dict, out: Path
         "details": details,
         "sensitivity": {f"a={a:g},gamma={g:g}": v for (a, g), v in sens.items()},
     }
-    write_json(out / "results.json", with_list_reasons(payload), reasons=REASONS, indent=1)
+    write_json(out / "results.json", payload, reasons=REASONS, indent=1)
     return text
-
-
-def with_list_reasons(obj):
-    """``obj`` with ``"<key>_reason"`` beside every list that holds a non-finite number.
-
-    :func:`pursuit_env.jsonio.write_json` gives a non-finite dict value a sibling reason,
-    but a list has no sibling key per entry: the reason for its nulls goes beside the list
-    (from :data:`REASONS`).
-    """
-    if isinstance(obj, dict):
-        out = {}
-        for k, v in obj.items():
-            out[k] = with_list_reasons(v)
-            if isinstance(v, list | tuple) and any(map(_nonfinite, v)) and f"{k}_reason" not in obj:
-                out[f"{k}_reason"] = REASONS.get(k, "null where the value was not a finite number")
-        return out
-    if isinstance(obj, list | tuple):
-        return [with_list_reasons(v) for v in obj]
-    return obj
-
-
-def _nonfinite(x) -> bool:
-    return isinstance(x, float | np.floating) and not math.isfinite(x)
 
 
 README_START = "<!-- reproduce_paper:start -->"

@@ -90,9 +90,8 @@ def test_a_bad_argument_is_one_line_and_status_2_before_any_episode(
     tmp_path, capsys, no_episodes, extra, option
 ):
     out = tmp_path / "out"
-    t0 = time.perf_counter()
+    # "Within seconds" is what no_episodes guarantees: the refusal comes before any episode.
     last = refused([*SMALL, "--processes", "1", "--out-dir", str(out), *extra], capsys)
-    assert time.perf_counter() - t0 < 20
     assert f"argument {option}: " in last
     assert not out.exists()  # a refused run leaves no folder behind
 
