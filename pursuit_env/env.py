@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -12,7 +12,6 @@ from pettingzoo import ParallelEnv
 
 from . import kernels
 from .config import EnvConfig, check_starts
-from .maps import make_map
 from .observations import (
     FieldFeatures,
     RayCaster,
@@ -22,86 +21,11 @@ from .observations import (
     state,
     state_size,
 )
-from .rewards import nearest_pursuer_distance, step_rewards
-from .sim import PursuitSim, SimView
-from .workspace import Workspace
+from .rewards import nearest_pursuer_distance
+from .sim import PursuitSim, SimView, build_workspace, sink_radius
+from .step import advance, agent_infos, check_actions
 
-__all__ = ["PursuitEvasionEnv", "build_workspace"]
-
-
-def build_workspace(cfg: EnvConfig) -> Workspace:
-    """The configured map: the given Workspace, or the preset built with ``map_options``."""
-    if isinstance(cfg.map, Workspace):
-        return cfg.map
-    opts = dict(cfg.map_options)
-    seed = opts.pop("seed", None)
-    return make_map(cfg.map, seed=seed, **opts)
-
-
-def advance(
-    sim: PursuitSim, actions: np.ndarray, d_nearest: np.ndarray, run: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """Step the copies of ``sim`` with ``run`` (default all) by valid ``actions`` ``(B, N, 2)``.
-
-    Returns every agent's reward ``(B, N)``, each evader's new distance to its nearest
-    active pursuer ``(B, n_evaders)`` (``d_nearest`` is the one before the step, for the
-    distance shaping) and the :func:`summaries` after the step (for :func:`agent_infos`).
-    Shared by the single and the batched env.
-    """
-    np_ = sim.n_pursuers
-    uncaptured_before = sim.batch_active[:, np_:] & ~sim.batch_captured
-    newly = sim.step_batch(actions, run)
-    after = summaries(sim)
-    # an evader's nearest opponent is its nearest active pursuer: the same distances as
-    # nearest_pursuer_distance(sim.batch_distances(), ...), bit for bit
-    d_after = after[0][:, np_:]
-    return step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after), d_after, after
-
-
-def summaries(sim: PursuitSim) -> tuple[np.ndarray, np.ndarray]:
-    """Per copy and agent ``(B, N)``: the distance to the nearest active opponent (inf if
-    none) and whether no active opponent shares the agent's free component."""
-    pos = sim.batch_positions
-    ws = sim.workspace
-    nearest = np.empty(pos.shape[:2])
-    no_path = np.empty(pos.shape[:2], dtype=bool)
-    kernels.agent_summaries(
-        pos, sim.batch_active, sim.n_pursuers, ws.occupancy, ws.components,
-        ws.cell_size, ws.width, ws.height, nearest, no_path,
-    )  # fmt: skip
-    return nearest, no_path
-
-
-def agent_infos(
-    sim: PursuitSim,
-    envs: Sequence[int] | None = None,
-    after: tuple[np.ndarray, np.ndarray] | None = None,
-    agents: Sequence[int] | None = None,
-) -> list[list[dict[str, Any]]]:
-    """The info dicts (see the env's Infos) of agents ``agents`` (rows; default all) in
-    copies ``envs`` of ``sim`` (default: all), ``[copy][agent]``; shared by the single and
-    the batched env.
-
-    ``after`` is the :func:`summaries` of the current state when the caller has them
-    (from :func:`advance`), else they are computed.
-    """
-    nearest, no_path = summaries(sim) if after is None else after
-    np_ = sim.n_pursuers
-    rows = range(len(sim.agent_ids)) if agents is None else agents
-    captured, near, blocked = (a.tolist() for a in (sim.batch_captured, nearest, no_path))
-    pos = sim.batch_positions
-    return [
-        [
-            {
-                "position": pos[k, i].copy(),
-                "captured": captured[k][i - np_] if i >= np_ else False,
-                "distance_to_nearest_opponent": near[k][i],
-                "no_path": blocked[k][i],
-            }
-            for i in rows
-        ]
-        for k in (range(sim.batch) if envs is None else envs)
-    ]
+__all__ = ["PursuitEvasionEnv"]
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -268,23 +192,8 @@ class PursuitEvasionEnv(ParallelEnv):
             raise ValueError(f"missing action(s) for live agent(s) {missing}")
         out = np.zeros((len(self.possible_agents), 2))
         for i, a in enumerate(self.possible_agents):
-            if a not in self.agents:
-                continue  # actions for agents that already left are ignored
-            try:
-                u = np.asarray(actions[a])
-            except (ValueError, TypeError) as exc:
-                raise ValueError(f"action of {a} is not an array of 2 numbers: {exc}") from None
-            if u.dtype.kind not in "iuf":  # not bool, complex, timedelta, object, str...
-                raise ValueError(f"action of {a} must be a real number array, got dtype {u.dtype}")
-            if u.shape != (2,):
-                raise ValueError(f"action of {a} must have shape (2,), got {u.shape}")
-            with np.errstate(
-                over="ignore"
-            ):  # a long double beyond float64 becomes inf: refused next
-                u = u.astype(float)
-            if not np.isfinite(u).all():
-                raise ValueError(f"action of {a} must be finite, got {u.tolist()}")
-            out[i] = u
+            if a in self.agents:  # actions for agents that already left are ignored
+                out[i] = check_actions(f"action of {a}", actions[a], (2,))
         kernels.limit_actions(out[None])
         return out
 
@@ -362,7 +271,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if len(targets):
             # Display only: the harmonic potential the pursuers would descend (eq. 36).
             if self._render_field is None:
-                radius = max(self.config.capture_radius, 0.5 * self.workspace.cell_size)
+                radius = sink_radius(self.config.capture_radius, self.workspace.cell_size)
                 self._render_field = HarmonicField(self.workspace, target_radius=radius)
                 self._render_field.reset(targets)
             else:

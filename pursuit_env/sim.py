@@ -17,9 +17,30 @@ from . import kernels
 from ._validate import positive_int
 from .config import EnvConfig
 from .kernels import move_and_capture
+from .maps import make_map
 from .workspace import WALL_MARGIN, Workspace
 
-__all__ = ["PursuitSim", "SimView", "closest_approach"]
+__all__ = ["PursuitSim", "SimView", "build_workspace", "closest_approach", "sink_radius"]
+
+
+def build_workspace(cfg: EnvConfig) -> Workspace:
+    """The configured map: the given Workspace, or the preset built with ``map_options``."""
+    if isinstance(cfg.map, Workspace):
+        return cfg.map
+    opts = dict(cfg.map_options)
+    seed = opts.pop("seed", None)
+    return make_map(cfg.map, seed=seed, **opts)
+
+
+def sink_radius(capture_radius: float, cell_size: float) -> float:
+    """Radius in metres of a field's target discs when none is given: the capture radius,
+    at least half a cell (the smallest disc a field takes, see
+    :class:`~pursuit_env.fields.base.PotentialField`).
+
+    The sinks of a pursuer's field are the evaders it may catch, so the disc on which
+    ``V = 0`` is the set of points from which a capture happens.
+    """
+    return max(capture_radius, 0.5 * cell_size)
 
 
 def closest_approach(p0: np.ndarray, p1: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:

@@ -51,13 +51,13 @@ from agents.pursuers import DiffusionPursuer, WavePursuer, sink_radius
 from . import kernels
 from ._validate import positive_int
 from .config import EnvConfig
-from .env import advance, agent_infos, build_workspace
 from .fields.base import FieldSample
 from .fields.stepping import TimeSteppedField
 from .observations import RayCaster, batch_observations, box, observation_size
 from .rewards import nearest_pursuer_distance
 from .rollout import policy_rng
-from .sim import PursuitSim, SimView
+from .sim import PursuitSim, SimView, build_workspace
+from .step import advance, agent_infos, check_actions
 
 __all__ = ["BatchedCopies", "BatchedPursuitEnv", "BatchedPursuitVectorEnv"]
 
@@ -303,13 +303,7 @@ class BatchedCopies:
         ``actions`` ``(B, 2)``: ``(rewards, terminated, truncated, infos)``, with zeros,
         False and the current infos for the others. Call :meth:`observe` after."""
         B, n = self.num_envs, len(self.possible_agents)
-        a = np.asarray(actions)
-        if a.dtype.kind not in "iuf" or a.shape != (B, 2):
-            raise ValueError(f"actions must be a real ({B}, 2) array, got {a.dtype} {a.shape}")
-        with np.errstate(over="ignore"):
-            a = a.astype(float)
-        if not np.isfinite(a).all():
-            raise ValueError("actions must be finite")
+        a = check_actions("actions", actions, (B, 2))
         run = np.ones(B, dtype=bool) if run is None else np.asarray(run, dtype=bool)
         sim = self.sim
         live = ~self._gone & run[:, None]

@@ -1,0 +1,135 @@
+"""One env step around the kinematics of :class:`~pursuit_env.sim.PursuitSim`: the checks of
+the actions that go in, and the rewards and infos that come out.
+
+The PettingZoo env (:mod:`pursuit_env.env`, one copy) and the batch of copies
+(:mod:`pursuit_env.batch`) both step through these functions, so a copy of a batch and a
+single env compute the same numbers by construction. Nothing here knows PettingZoo,
+Gymnasium or any policy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from . import kernels
+from .rewards import step_rewards
+from .sim import PursuitSim
+
+__all__ = ["advance", "agent_infos", "check_actions", "summaries"]
+
+
+def check_actions(who: str, actions: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``actions`` as a new float64 array of ``shape``, or a ValueError naming ``who``.
+
+    Actions are desired velocities as fractions of the agents' top speeds (a scripted
+    heading has norm 1, eq. 39-40; a norm above 1 is scaled back to 1 by the step, see
+    :func:`pursuit_env.kernels.limit_actions`). Accepted: integer or float arrays (and
+    what ``np.asarray`` makes one of) of exactly ``shape``, every entry finite. Refused:
+    bool, complex, strings, objects, another shape, NaN or inf (a long double beyond
+    float64 becomes inf and is refused too).
+    """
+    try:
+        u = np.asarray(actions)
+    except (ValueError, TypeError) as exc:  # ragged sequences and the like
+        raise ValueError(f"{who} is not an array of {shape} numbers: {exc}") from None
+    if u.dtype.kind not in "iuf":  # not bool, complex, timedelta, object, str...
+        raise ValueError(f"{who} must be a real number array, got dtype {u.dtype}")
+    if u.shape != shape:
+        raise ValueError(f"{who} must have shape {shape}, got {u.shape}")
+    with np.errstate(over="ignore"):
+        u = u.astype(float)
+    finite = np.isfinite(u)
+    if not finite.all():
+        if u.ndim == 1:
+            got = u.tolist()
+        else:
+            row = int(np.flatnonzero(~finite.reshape(len(u), -1).all(axis=1))[0])
+            got = f"{u[row].tolist()} in row {row}"
+        raise ValueError(f"{who} must be finite, got {got}")
+    return u
+
+
+def advance(
+    sim: PursuitSim, actions: np.ndarray, d_nearest: np.ndarray, run: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Step the copies of ``sim`` with ``run`` (default all) by valid ``actions`` ``(B, N, 2)``.
+
+    Parameters
+    ----------
+    sim : PursuitSim
+    actions : (B, N, 2) array
+        Checked (:func:`check_actions`) and scaled onto the unit disc
+        (:func:`pursuit_env.kernels.limit_actions`); zeros for agents that left.
+    d_nearest : (B, n_evaders) array
+        Each evader's distance to its nearest active pursuer before the step (for the
+        distance shaping of :func:`pursuit_env.rewards.step_rewards`).
+    run : (B,) bool array, optional
+        The copies that step; the others keep their state.
+
+    Returns
+    -------
+    rewards : (B, N) array
+        Every agent's reward (:func:`pursuit_env.rewards.step_rewards`).
+    d_after : (B, n_evaders) array
+        Each evader's distance to its nearest active pursuer after the step.
+    after : tuple of two (B, N) arrays
+        The :func:`summaries` after the step (for :func:`agent_infos`).
+    """
+    n_p = sim.n_pursuers
+    uncaptured_before = sim.batch_active[:, n_p:] & ~sim.batch_captured
+    newly = sim.step_batch(actions, run)
+    after = summaries(sim)
+    # an evader's nearest opponent is its nearest active pursuer: the same distances as
+    # nearest_pursuer_distance(sim.batch_distances(), ...), bit for bit
+    d_after = after[0][:, n_p:]
+    return step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after), d_after, after
+
+
+def summaries(sim: PursuitSim) -> tuple[np.ndarray, np.ndarray]:
+    """Per copy and agent ``(B, N)``: the distance to the nearest active opponent (inf if
+    none) and whether no active opponent shares the agent's free component."""
+    pos = sim.batch_positions
+    ws = sim.workspace
+    nearest = np.empty(pos.shape[:2])
+    no_path = np.empty(pos.shape[:2], dtype=bool)
+    kernels.agent_summaries(
+        pos, sim.batch_active, sim.n_pursuers, ws.occupancy, ws.components,
+        ws.cell_size, ws.width, ws.height, nearest, no_path,
+    )  # fmt: skip
+    return nearest, no_path
+
+
+def agent_infos(
+    sim: PursuitSim,
+    envs: Sequence[int] | None = None,
+    after: tuple[np.ndarray, np.ndarray] | None = None,
+    agents: Sequence[int] | None = None,
+) -> list[list[dict[str, Any]]]:
+    """The info dicts of agents ``agents`` (rows; default all) in copies ``envs`` of ``sim``
+    (default all), ``[copy][agent]``.
+
+    Each holds ``position`` (metres, a ``(2,)`` copy), ``captured``,
+    ``distance_to_nearest_opponent`` (metres, inf when no opponent is left) and ``no_path``.
+    ``after`` is the :func:`summaries` of the current state when the caller has them
+    (from :func:`advance`), else they are computed.
+    """
+    nearest, no_path = summaries(sim) if after is None else after
+    n_p = sim.n_pursuers
+    rows = range(len(sim.agent_ids)) if agents is None else agents
+    captured, near, blocked = (a.tolist() for a in (sim.batch_captured, nearest, no_path))
+    pos = sim.batch_positions
+    return [
+        [
+            {
+                "position": pos[k, i].copy(),
+                "captured": captured[k][i - n_p] if i >= n_p else False,
+                "distance_to_nearest_opponent": near[k][i],
+                "no_path": blocked[k][i],
+            }
+            for i in rows
+        ]
+        for k in (range(sim.batch) if envs is None else envs)
+    ]
