@@ -11,14 +11,41 @@ potential fields, which they advance by the env's ``dt``.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from pursuit_env.kernels import finish_action
-from pursuit_env.sim import SimView
+from pursuit_env.kernels import finish_action, finish_actions
+from pursuit_env.sim import PursuitSim, SimView
 
-__all__ = ["Policy", "ScriptedPolicy", "core_env"]
+__all__ = ["CopyPlayer", "Policy", "ScriptedPolicy", "as_action", "core_env"]
+
+
+def as_action(policy: object, a: np.ndarray) -> np.ndarray:
+    """A policy's output ``a`` ``(2,)`` or ``(B, 2)`` float64 as the action it plays: float32,
+    scaled onto the unit disc where ``|a| > 1`` (:func:`pursuit_env.kernels.finish_action`).
+
+    The one output check of every policy, one copy or a batch of them. Raises
+    ``FloatingPointError`` naming the policy when a norm is not finite.
+    """
+    out = np.empty(a.shape, dtype=np.float32)
+    if not (finish_action(a, out) if a.ndim == 1 else finish_actions(a, out)):
+        raise FloatingPointError(f"{type(policy).__name__} produced a non-finite action {a}")
+    return out
+
+
+class CopyPlayer(Protocol):
+    """One policy playing one agent in every copy of a batch (see :meth:`Policy.batch_player`).
+
+    ``reset_copy(e, rng)`` starts copy ``e``'s episode (after the sim's reset of that
+    copy), with the policy's generator for it; ``act(observations, live)`` gives the
+    actions of every copy ``(B, 2)`` float32 from that agent's observations ``(B, obs)``,
+    zeros where ``live`` is False.
+    """
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None: ...
+
+    def act(self, observations: np.ndarray, live: np.ndarray) -> np.ndarray: ...
 
 
 def core_env(env: Any) -> Any:
@@ -52,17 +79,34 @@ class Policy(ABC):
         self.rng = rng if rng is not None else np.random.default_rng()
         view = self.env.view()
         self.index = view.index(agent_id)
-        is_p = view.is_pursuer(agent_id)
-        if self.team == "pursuer" and not is_p or self.team == "evader" and is_p:
-            raise ValueError(
-                f"{type(self).__name__} plays the {self.team} team; {agent_id} does not"
-            )
+        self.check_team(agent_id, view.is_pursuer(agent_id))
         self._cached_step = -1
         self._cached: np.ndarray | None = None
         self._reset(view)
 
+    def check_team(self, agent_id: str, is_pursuer: bool) -> None:
+        """Raise ValueError when ``agent_id`` is not on the team this policy plays."""
+        if self.team == "pursuer" and not is_pursuer or self.team == "evader" and is_pursuer:
+            raise ValueError(
+                f"{type(self).__name__} plays the {self.team} team; {agent_id} does not"
+            )
+
     def _reset(self, view: SimView) -> None:  # noqa: B027 - an optional hook
         """Subclass hook at the start of an episode."""
+
+    def batch_player(
+        self, sim: PursuitSim, agent_id: str, *, threads: int = 1
+    ) -> CopyPlayer | None:
+        """The batch hook: this policy playing ``agent_id`` in every copy of ``sim`` at once.
+
+        ``None`` (here) means the policy has no batched form; an env of copies then runs
+        one policy object per copy, each bound to its copy's ``view()``, with the same
+        results. A policy that can decide for all copies in one go (the time-stepped field
+        pursuers, :meth:`agents.pursuers.FieldPursuer.batch_player`) returns a
+        :class:`CopyPlayer` built from its parameters; ``threads`` may speed it up and
+        never changes its results.
+        """
+        return None
 
     def act(self, observation: np.ndarray | None = None) -> np.ndarray:
         """The action for the current env step: float32 ``(2,)`` with norm <= 1."""
@@ -76,11 +120,7 @@ class Policy(ABC):
             ) from None
         if self._cached is None or view.step_count != self._cached_step:
             a = np.asarray(self._act(view, observation), dtype=float).reshape(2)
-            out = np.empty(2, dtype=np.float32)
-            # a / |a| where |a| > 1 (np.hypot's |a|, not math.hypot's: they round differently)
-            if not finish_action(a, out):
-                raise FloatingPointError(f"{type(self).__name__} produced a non-finite action {a}")
-            self._cached = out
+            self._cached = as_action(self, a)
             self._cached_step = view.step_count
         return self._cached.copy()
 

@@ -3,6 +3,13 @@
 Every pursuer treats all live evaders as targets (sinks of its field). Speed
 normalisation (eq. 39) makes each one move at its top speed along its guidance
 direction; it stands still where the direction vanishes or no evader is reachable.
+
+A field pursuer decides for one env or for every copy of a batch with the same code:
+:meth:`FieldPursuer.headings` (the ODE of :meth:`~FieldPursuer.direction` and eq. 39) on
+the field's probe (eq. 15 read at the pursuer's position), and
+:func:`agents.base.as_action`. Its batch hook (:meth:`FieldPursuer.batch_player`) gives
+:class:`FieldPursuerCopies`, which holds one field of ``B`` copies and advances all of them
+in one call of the substep kernel.
 """
 
 from __future__ import annotations
@@ -13,18 +20,20 @@ from typing import Literal
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
 
+from pursuit_env import kernels
 from pursuit_env._validate import non_negative, positive
 from pursuit_env.fields import DiffusionField, HarmonicField, PotentialField, WaveField
 from pursuit_env.fields.base import FieldSample
-from pursuit_env.sim import SimView
+from pursuit_env.sim import PursuitSim, SimView, sink_radius
 from pursuit_env.workspace import Workspace
 
-from .base import ScriptedPolicy
+from .base import ScriptedPolicy, as_action
 from .controllers import check_eta_parameters, gradient_descent, lead_descent, normalise, wave_ode
 
 __all__ = [
     "DiffusionPursuer",
     "FieldPursuer",
+    "FieldPursuerCopies",
     "HarmonicPursuer",
     "PurePursuit",
     "ShortestPathPursuer",
@@ -32,17 +41,12 @@ __all__ = [
 ]
 
 
-def sink_radius(view: SimView, radius: float | None) -> float:
-    """The target-disc radius: the given one, else the capture radius (at least half a cell)."""
-    if radius is not None:
-        return radius
-    return max(view.capture_radius, 0.5 * view.workspace.cell_size)
-
-
 class FieldPursuer(ScriptedPolicy):
     """A pursuer that owns a potential field with the live evaders as sinks.
 
-    Subclasses give the field (:meth:`make_field`) and the ODE (:meth:`direction`).
+    Subclasses give the field (:meth:`make_field`) and the ODE (:meth:`direction`); they
+    keep the batched form (:meth:`batch_player`) as long as they do not replace the
+    scalar steps it restates (``_setup``, ``_advance``, ``_decide``, ``_targets``).
 
     Parameters
     ----------
@@ -76,8 +80,15 @@ class FieldPursuer(ScriptedPolicy):
     def _targets(self, view: SimView) -> np.ndarray:
         return view.opponents(self.agent_id)
 
+    def _sink_radius(self, capture_radius: float, cell_size: float) -> float:
+        """``target_radius``, else :func:`pursuit_env.sim.sink_radius` of the env."""
+        if self.target_radius is not None:
+            return self.target_radius
+        return sink_radius(capture_radius, cell_size)
+
     def _setup(self, view: SimView) -> None:
-        self.field = self.make_field(view.workspace, sink_radius(view, self.target_radius))
+        ws = view.workspace
+        self.field = self.make_field(ws, self._sink_radius(view.capture_radius, ws.cell_size))
         targets = self._targets(view)
         start = view.positions[self.index] if self.boundary == "neumann" else None
         self._started = len(targets) > 0
@@ -89,12 +100,173 @@ class FieldPursuer(ScriptedPolicy):
         if len(targets) and self._started:  # free points from the simulator
             self.field._step_trusted(elapsed, targets)
 
+    def headings(self, sample: FieldSample, chase: np.ndarray | None = None) -> np.ndarray:
+        """Eq. 39 on :meth:`direction`: one unit heading per copy ``(B, 2)``.
+
+        ``sample`` is the field's probe (eq. 15) at one point per copy (shapes ``(B,)``
+        and ``(B, 2)``, or ``(B, 1)`` and ``(B, 1, 2)``). ``chase`` ``(B,)`` marks the
+        copies with something reachable to chase; the others get zero (stand still).
+        Default: every copy. The scalar decision is the batch of one.
+        """
+        g = self.direction(sample)
+        if chase is None:
+            return normalise(g.reshape(-1, 2))
+        out = np.zeros((chase.size, 2))
+        if chase.any():
+            out[chase] = normalise(g.reshape(chase.size, 2))[chase]
+        return out
+
     def _decide(self, view: SimView) -> np.ndarray:
         pos = view.positions[self.index][None]
         if not self._started or len(self._targets(view)) == 0 or not self.field.reachable(pos)[0]:
-            return np.zeros(2)
-        sample = self.field.probe(pos, time_derivative=self.uses_time_derivative)
-        return normalise(self.direction(sample)[0])
+            return np.zeros(2)  # nothing to chase, or no path to it
+        return self.headings(self.field.probe(pos, time_derivative=self.uses_time_derivative))[0]
+
+    def batch_player(
+        self, sim: PursuitSim, agent_id: str, *, threads: int = 1
+    ) -> FieldPursuerCopies | None:
+        """The batch hook (see :meth:`agents.base.Policy.batch_player`): this pursuer in every
+        copy of ``sim``, or None where the field cannot hold copies.
+
+        Batched: a field that holds copies (``make_copies``: the time-stepped wave and
+        diffusion fields) with Dirichlet walls. Not batched: BVP-2 (it pins each copy's own
+        start, a different stencil per copy), a quasi-stationary field (harmonic: re-solved
+        every step, per copy anyway), and a subclass that replaces a scalar step this
+        batch restates.
+        """
+        self.check_team(agent_id, sim.agent_ids.index(agent_id) < sim.n_pursuers)
+        if self.boundary != "dirichlet":
+            return None
+        if any(getattr(type(self), m) is not getattr(FieldPursuer, m) for m in _SCALAR_STEPS):
+            return None
+        ws = sim.workspace
+        radius = self._sink_radius(sim.config.capture_radius, ws.cell_size)
+        field = self.make_field(ws, radius)
+        if not callable(getattr(field, "make_copies", None)):
+            return None
+        return FieldPursuerCopies(self, field, sim, agent_id, threads)
+
+
+#: The steps of :class:`FieldPursuer` that :class:`FieldPursuerCopies` does for all copies.
+_SCALAR_STEPS = ("_setup", "_advance", "_decide", "_targets")
+
+
+class FieldPursuerCopies:
+    """A :class:`FieldPursuer` playing one agent in every copy of a batch.
+
+    The steps of ``ScriptedPolicy.act`` on arrays over copies: advance the field of each
+    live copy to the env's step (every copy in one call of the substep kernel, grouped by
+    how many steps it lags), then :meth:`FieldPursuer._decide` (reachability, the probe,
+    :meth:`FieldPursuer.headings`) and :func:`agents.base.as_action`. Copy ``e`` plays
+    exactly the actions a :class:`FieldPursuer` bound to copy ``e`` alone would.
+
+    Parameters
+    ----------
+    policy : FieldPursuer
+        Whose parameters, ODE and field play.
+    field : TimeSteppedField
+        A new field from ``policy.make_field``; it is given ``sim.batch`` copies.
+    sim : PursuitSim
+    agent_id : str
+    threads : int
+        Threads of the field's substeps (results do not depend on it).
+    """
+
+    def __init__(
+        self, policy: FieldPursuer, field, sim: PursuitSim, agent_id: str, threads: int = 1
+    ) -> None:
+        self.policy = policy
+        self.sim, self.agent_id = sim, agent_id
+        self.index = sim.agent_ids.index(agent_id)
+        self.field = field
+        self.field.make_copies(sim.batch, threads=threads)
+        B = sim.batch
+        self.started = np.zeros(B, dtype=bool)
+        self.last_step = np.zeros(B, dtype=np.int64)
+        self.last_dt = np.zeros(B)
+        self._opp = slice(sim.n_pursuers, len(sim.agent_ids))
+
+    def _targets(self, e: int) -> np.ndarray:
+        pos, act = self.sim.batch_positions[e, self._opp], self.sim.batch_active[e, self._opp]
+        return pos[act]
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
+        """:meth:`FieldPursuer._setup` of copy ``e`` (``rng``: unused, the policy draws nothing)."""
+        targets = self._targets(e)
+        self.started[e] = len(targets) > 0
+        self.last_step[e] = self.sim.batch_step_count[e]
+        self.last_dt[e] = 0.0
+        if self.started[e]:
+            self.field.start_copy(e, targets)
+
+    def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The actions of every copy ``(B, 2)`` float32 (zeros where ``live`` is False)."""
+        sim = self.sim
+        B = sim.batch
+        every = sim.batch_active[:, self._opp].all()
+        if every:  # every evader on: the targets of all copies in one array
+            stacked = sim.batch_positions[:, self._opp].copy()
+            counts = np.full(B, stacked.shape[1], dtype=np.int64)
+        else:
+            targets = [self._targets(e) for e in range(B)]
+            counts = np.array([len(t) for t in targets], dtype=np.int64)
+        steps = sim.batch_step_count - self.last_step
+        advance = live & (steps > 0)
+        has = counts > 0
+        run = advance & has & self.started
+        lags = steps[run]
+        # in practice one group: every copy one step on
+        groups = lags[:1] if lags.size and (lags == lags[0]).all() else np.unique(lags)
+        for n in groups:
+            group = run & (steps == n)
+            picked = np.where(group, counts, 0)
+            if every:
+                centres = stacked[group].reshape(-1, 2)
+            else:
+                centres = _concat([t for t, g in zip(targets, group, strict=True) if g])
+            self.field._step_packed(n * sim.config.dt, centres, picked, group)
+            self.last_dt[group] = n * sim.config.dt
+        self.last_step[advance] = sim.batch_step_count[advance]
+        pos = sim.batch_positions[:, self.index]
+        flat = stacked.reshape(-1, 2) if every else _concat(targets)
+        chase = live & self.started & has & self._reachable(pos, flat, counts)
+        if chase.any():
+            out = self.policy.headings(self._probe(pos[:, None, :]), chase)
+        else:
+            out = np.zeros((B, 2))
+        return as_action(self.policy, out)
+
+    def _reachable(self, pos: np.ndarray, targets: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """``PotentialField.reachable`` of each copy's pursuer, for all copies at once:
+        copy ``e``'s targets are the next ``counts[e]`` rows of ``targets``."""
+        ws = self.sim.workspace
+        ok = np.empty(pos.shape[0], dtype=bool)
+        kernels.batch_reachable(
+            np.ascontiguousarray(pos), np.ascontiguousarray(targets, dtype=float), counts,
+            ws.occupancy, ws.components, ws.cell_size, ws.width, ws.height, ok,
+        )  # fmt: skip
+        return ok
+
+    def _probe(self, points: np.ndarray) -> FieldSample:
+        """:meth:`PotentialField.probe` of every copy at its ``points[e]`` ``(B, 1, 2)``, each
+        copy's time derivative over its own last step (eq. 15 at fixed ``x``; zeros for a
+        copy that has not stepped since its reset)."""
+        f = self.field
+        u, gu = f.sample_copies(points)
+        if not self.policy.uses_time_derivative:  # as FieldPursuer's probe: the present only
+            zero = np.zeros_like(u)
+            return FieldSample(f.C - u, -gu, zero, np.zeros_like(gu))
+        u0, gu0 = f.sample_copies(points, previous=True)
+        dt = self.last_dt[:, None]
+        moving = dt > 0
+        safe = np.where(moving, dt, 1.0)
+        du = np.where(moving, (u - u0) / safe, 0.0)
+        dgu = np.where(moving[..., None], (gu - gu0) / safe[..., None], 0.0)
+        return FieldSample(f.C - u, -gu, -du, -dgu)
+
+
+def _concat(points: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(points) if points else np.zeros((0, 2))
 
 
 class HarmonicPursuer(FieldPursuer):

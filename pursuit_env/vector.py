@@ -45,14 +45,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the trai
         "pursuit_env.vector needs stable-baselines3: pip install -e '.[train]'"
     ) from exc
 
-from agents.controllers import normalise
-from agents.pursuers import DiffusionPursuer, WavePursuer, sink_radius
-
 from . import kernels
 from ._validate import positive_int
 from .config import EnvConfig
-from .fields.base import FieldSample
-from .fields.stepping import TimeSteppedField
 from .observations import RayCaster, batch_observations, box, observation_size
 from .rewards import nearest_pursuer_distance
 from .rollout import policy_rng
@@ -88,113 +83,6 @@ class _PerCopy:
         for e in np.flatnonzero(live):
             out[e] = self.policies[e].act(obs[e])
         return out
-
-
-class _BatchedFieldPursuer:
-    """A :class:`agents.pursuers.FieldPursuer` with a time-stepped field, for all copies at
-    once: the steps of ``ScriptedPolicy.act`` (advance the field to the env's step, then
-    ``FieldPursuer._decide`` and ``Policy.act``'s output check), on arrays over copies."""
-
-    def __init__(self, template, sim: PursuitSim, agent_id: str, threads: int = 1) -> None:
-        self.policy = template
-        self.sim, self.agent_id = sim, agent_id
-        self.index = sim.agent_ids.index(agent_id)
-        view = sim.view(0)
-        self.field: TimeSteppedField = template.make_field(
-            sim.workspace, sink_radius(view, template.target_radius)
-        )
-        self.field.make_copies(sim.batch, threads=threads)
-        B = sim.batch
-        self.started = np.zeros(B, dtype=bool)
-        self.last_step = np.zeros(B, dtype=np.int64)
-        self.last_dt = np.zeros(B)
-        self._opp = slice(sim.n_pursuers, len(sim.agent_ids))
-
-    @staticmethod
-    def supports(policy) -> bool:
-        # BVP-2 pins each copy's own start, so its stencil differs per copy: not batched
-        return type(policy) in (WavePursuer, DiffusionPursuer) and policy.boundary == "dirichlet"
-
-    def _targets(self, e: int) -> np.ndarray:
-        pos, act = self.sim.batch_positions[e, self._opp], self.sim.batch_active[e, self._opp]
-        return pos[act]
-
-    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
-        targets = self._targets(e)
-        self.started[e] = len(targets) > 0
-        self.last_step[e] = self.sim.batch_step_count[e]
-        self.last_dt[e] = 0.0
-        if self.started[e]:
-            self.field.start_copy(e, targets)
-
-    def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
-        sim = self.sim
-        B = sim.batch
-        every = sim.batch_active[:, self._opp].all()
-        if every:  # every evader on: the targets of all copies in one array
-            stacked = sim.batch_positions[:, self._opp].copy()
-            counts = np.full(B, stacked.shape[1], dtype=np.int64)
-        else:
-            targets = [self._targets(e) for e in range(B)]
-            counts = np.array([len(t) for t in targets], dtype=np.int64)
-        steps = sim.batch_step_count - self.last_step
-        advance = live & (steps > 0)
-        has = counts > 0
-        run = advance & has & self.started
-        lags = steps[run]
-        # in practice one group: every copy one step on
-        groups = lags[:1] if lags.size and (lags == lags[0]).all() else np.unique(lags)
-        for n in groups:
-            group = run & (steps == n)
-            picked = np.where(group, counts, 0)
-            if every:
-                centres = stacked[group].reshape(-1, 2)
-            else:
-                centres = _concat([t for t, g in zip(targets, group, strict=True) if g])
-            self.field._step_packed(n * sim.config.dt, centres, picked, group)
-            self.last_dt[group] = n * sim.config.dt
-        self.last_step[advance] = sim.batch_step_count[advance]
-        # FieldPursuer._decide, per copy: nothing to chase -> stand still
-        pos = sim.batch_positions[:, self.index]
-        flat = stacked.reshape(-1, 2) if every else _concat(targets)
-        ok = live & self.started & has & self._reachable(pos, flat, counts)
-        out = np.zeros((B, 2))
-        if ok.any():
-            g = self.policy.direction(self._probe(pos[:, None, :]))[:, 0]
-            out[ok] = normalise(g)[ok]
-        action = np.empty((B, 2), dtype=np.float32)
-        if not kernels.finish_actions(out, action):
-            raise FloatingPointError(f"{type(self.policy).__name__} produced a non-finite action")
-        return action
-
-    def _reachable(self, pos: np.ndarray, targets: np.ndarray, counts: np.ndarray) -> np.ndarray:
-        """``PotentialField.reachable`` of each copy's pursuer, for all copies at once:
-        copy ``e``'s targets are the next ``counts[e]`` rows of ``targets``."""
-        ws = self.sim.workspace
-        ok = np.empty(pos.shape[0], dtype=bool)
-        kernels.batch_reachable(
-            np.ascontiguousarray(pos), np.ascontiguousarray(targets, dtype=float), counts,
-            ws.occupancy, ws.components, ws.cell_size, ws.width, ws.height, ok,
-        )  # fmt: skip
-        return ok
-
-    def _probe(self, points: np.ndarray) -> FieldSample:
-        f = self.field
-        u, gu = f.sample_copies(points)
-        if not self.policy.uses_time_derivative:  # as FieldPursuer's probe: the present only
-            zero = np.zeros_like(u)
-            return FieldSample(f.C - u, -gu, zero, np.zeros_like(gu))
-        u0, gu0 = f.sample_copies(points, previous=True)
-        dt = self.last_dt[:, None]
-        moving = dt > 0
-        safe = np.where(moving, dt, 1.0)
-        du = np.where(moving, (u - u0) / safe, 0.0)
-        dgu = np.where(moving[..., None], (gu - gu0) / safe[..., None], 0.0)
-        return FieldSample(f.C - u, -gu, -du, -dgu)
-
-
-def _concat(points: list[np.ndarray]) -> np.ndarray:
-    return np.concatenate(points) if points else np.zeros((0, 2))
 
 
 class BatchedCopies:
@@ -248,11 +136,12 @@ class BatchedCopies:
             names = dict.fromkeys(others, opponents)
         else:
             raise TypeError("opponents must be a policy name or a mapping agent id -> name")
-        self.opponents: dict[str, _PerCopy | _BatchedFieldPursuer] = {}
+        self.opponents: dict[str, Any] = {}
         for a, name in names.items():
             template = agents.make_policy(name, **kwargs)
-            if _BatchedFieldPursuer.supports(template):
-                self.opponents[a] = _BatchedFieldPursuer(template, self.sim, a, threads)
+            player = template.batch_player(self.sim, a, threads=threads)
+            if player is not None:
+                self.opponents[a] = player
             else:
                 self.opponents[a] = _PerCopy(
                     lambda name=name: agents.make_policy(name, **kwargs), self.sim, a
