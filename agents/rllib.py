@@ -3,9 +3,9 @@
 Training both teams at once (``scripts/train_rllib.py``) uses one RLModule per *team*:
 every ``pursuer_*`` agent maps to the module ``"pursuer"``, every ``evader_*`` agent to
 ``"evader"`` (:func:`policy_mapping_fn`). A team may instead be played by a scripted
-policy of this package: :class:`ScriptedTeamEnv` plays those agents *inside* the env, so
-RLlib sees only the learning team (scripted policies read the true state through
-``env.view()``, which an RLModule, acting on observation batches, does not have).
+policy of this package: :class:`agents.envs.ScriptedTeamEnv` plays those agents *inside*
+the env, so RLlib sees only the learning team (scripted policies read the true state
+through ``env.view()``, which an RLModule, acting on observation batches, does not have).
 :func:`make_rllib_env` builds the whole stack, ``ParallelPettingZooEnv(ScriptedTeamEnv(
 pursuit_evasion_v0.parallel_env(...)))``, from an RLlib ``env_config``.
 
@@ -28,13 +28,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
-from pursuit_env.rollout import policy_rng
 from pursuit_env.sim import SimView
 
 from .base import Policy
+from .envs.scripted_team import ScriptedTeamEnv
 
 __all__ = [
     "TEAMS",
@@ -145,107 +143,6 @@ def team_of(agent_id: str) -> str:
 def policy_mapping_fn(agent_id: str, episode: Any = None, **kwargs: Any) -> str:
     """RLlib's agent -> module mapping: one module per team (see :data:`TEAMS`)."""
     return team_of(agent_id)
-
-
-class ScriptedTeamEnv(ParallelEnv):
-    """A parallel pursuit env in which scripted policies play some agents inside ``step``.
-
-    The other agents (the learners) act from outside as in the wrapped env; the scripted
-    ones vanish from ``possible_agents``, ``agents``, observations, rewards and infos.
-    With nothing scripted it passes everything through.
-
-    Parameters
-    ----------
-    env : PursuitEvasionEnv
-        A ``pursuit_evasion_v0.parallel_env``.
-    scripted : mapping
-        Agent id -> policy (a name or spec string of :data:`agents.POLICIES`, e.g.
-        ``"WavePursuer"`` or ``"LinearTarget:speed=0.4"``, or a :class:`Policy`).
-
-    Notes
-    -----
-    Seeding follows :class:`pursuit_env.single_agent.SingleAgentEnv`: ``reset(seed=s)``
-    plays the episode :func:`pursuit_env.rollout.run_episode` plays with seed ``s`` (the
-    same env seed, the same per-agent policy streams); unseeded resets draw the next
-    episode seed from a generator seeded by the last seeded reset.
-    """
-
-    metadata = {"name": "pursuit_evasion_v0_scripted", "is_parallelizable": True}
-
-    def __init__(self, env: Any, scripted: Mapping[str, Any] | None = None) -> None:
-        import agents
-
-        self.env = env
-        scripted = dict(scripted or {})
-        unknown = [a for a in scripted if a not in env.possible_agents]
-        if unknown:
-            raise ValueError(f"scripted agent(s) {unknown} not in {env.possible_agents}")
-        self.scripted: dict[str, Policy] = {
-            a: agents.from_spec(p) if isinstance(p, str) else agents.make_policy(p)
-            for a, p in scripted.items()
-        }
-        self.possible_agents = [a for a in env.possible_agents if a not in self.scripted]
-        if not self.possible_agents:
-            raise ValueError("every agent is scripted: nothing is left for RLlib to play")
-        self.agents: list[str] = []
-        self.render_mode = getattr(env, "render_mode", None)
-        self._obs: dict[str, np.ndarray] = {}
-        self._rng = np.random.default_rng()
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        return self.env.observation_space(agent)
-
-    def action_space(self, agent: str) -> spaces.Space:
-        return self.env.action_space(agent)
-
-    def _mine(self, d: Mapping[str, Any]) -> dict[str, Any]:
-        return {a: v for a, v in d.items() if a not in self.scripted}
-
-    def reset(self, seed: int | None = None, options: dict | None = None):
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
-            env_seed = int(seed)
-        else:
-            env_seed = int(self._rng.integers(2**31 - 1))
-        self._obs, infos = self.env.reset(seed=env_seed, options=options)
-        for k, aid in enumerate(self.env.possible_agents):
-            if aid in self.scripted:
-                self.scripted[aid].reset(self.env, aid, rng=policy_rng(env_seed, k))
-        self.agents = [a for a in self.env.agents if a not in self.scripted]
-        return self._mine(self._obs), self._mine(infos)
-
-    def step(self, actions: Mapping[str, Any]):
-        full = dict(actions)
-        for aid, pol in self.scripted.items():
-            if aid in self.env.agents:
-                full[aid] = pol.act(self._obs[aid])
-        obs, rewards, terms, truncs, infos = self.env.step(full)
-        self._obs = obs
-        self.agents = [a for a in self.env.agents if a not in self.scripted]
-        return (
-            self._mine(obs),
-            self._mine(rewards),
-            self._mine(terms),
-            self._mine(truncs),
-            self._mine(infos),
-        )
-
-    def view(self) -> SimView:
-        """The wrapped env's snapshot of the true state."""
-        return self.env.view()
-
-    def state(self) -> np.ndarray:
-        return self.env.state()
-
-    def render(self):
-        return self.env.render()
-
-    def close(self) -> None:
-        self.env.close()
-
-    @property
-    def unwrapped(self) -> Any:
-        return self.env
 
 
 def make_rllib_env(env_config: Mapping[str, Any] | None = None) -> Any:

@@ -1,4 +1,4 @@
-"""Single-agent Gymnasium envs: registration, checkers, learner/opponent wiring, seeding."""
+"""agents.envs.SingleAgentEnv: registration, checkers, learner/opponent wiring, seeding."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import agents as A
 import pursuit_env  # noqa: F401 - registers the ids
-from pursuit_env.single_agent import GYM_IDS, SingleAgentEnv
+from agents.envs import SingleAgentEnv
+from pursuit_env.registration import GYM_IDS
 
 IDS = sorted(GYM_IDS)
 
@@ -46,11 +47,11 @@ def test_ids_wire_the_documented_learner_and_opponents():
 
 
 def test_registering_again_skips_existing_ids():
-    from pursuit_env.single_agent import register_gym_ids
+    from pursuit_env.registration import register
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        register_gym_ids()
+        register()
 
 
 def rollout(env, seed, steps=80):

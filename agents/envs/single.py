@@ -1,14 +1,16 @@
 """Gymnasium single-agent envs: one learner, every other agent driven by a policy.
 
-Registered on import of :mod:`pursuit_env` (ids already registered are skipped):
+Registered on import of :mod:`pursuit_env` by string entry points
+(:data:`pursuit_env.registration.GYM_IDS`; ids already registered are skipped), so
+registering loads neither this module nor :mod:`agents`:
 
-=============================  =========  ==================================
-id                             learner    opponents
-=============================  =========  ==================================
-``PursuitEnv/Evade-v0``        evader_0   :class:`agents.WavePursuer`
-``PursuitEnv/EvadeHarmonic-v0``  evader_0   :class:`agents.HarmonicPursuer`
-``PursuitEnv/Pursue-v0``       pursuer_0  :class:`agents.HarmonicEvader`
-=============================  =========  ==================================
+=================================  =========  ==================================
+id                                 learner    opponents
+=================================  =========  ==================================
+``PursuitEnv/Evade-v0``            evader_0   :class:`agents.WavePursuer`
+``PursuitEnv/EvadeHarmonic-v0``    evader_0   :class:`agents.HarmonicPursuer`
+``PursuitEnv/Pursue-v0``           pursuer_0  :class:`agents.HarmonicEvader`
+=================================  =========  ==================================
 
 ``gymnasium.make("pursuit_env:PursuitEnv/Evade-v0", map="maze")`` passes keywords on:
 the env's configuration keys, ``opponents`` and ``opponent_kwargs``. ``reset(seed=s)``
@@ -24,10 +26,13 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from .env import PursuitEvasionEnv
-from .rollout import policy_rng
+from pursuit_env.env import PursuitEvasionEnv
+from pursuit_env.sim import SimView
+from pursuit_env.workspace import Workspace
 
-__all__ = ["GYM_IDS", "SingleAgentEnv"]
+from .opponents import Opponents, episode_seed
+
+__all__ = ["SingleAgentEnv"]
 
 
 class SingleAgentEnv(gymnasium.Env):
@@ -53,16 +58,16 @@ class SingleAgentEnv(gymnasium.Env):
         learner : str
             The learning agent's id, e.g. ``"evader_0"``.
         opponents : str, Policy or mapping
-            A policy name from :data:`agents.POLICIES` (one instance per other agent), a
-            single policy instance (one other agent only), or a mapping agent id -> name or
-            instance.
+            A policy name or spec from :data:`agents.POLICIES` (one instance per other
+            agent), a single policy instance (one other agent only), or a mapping agent
+            id -> name, spec or instance (see :class:`agents.envs.opponents.Opponents`).
         opponent_kwargs : dict
             Parameters for policies given by name.
         **cfg
             Configuration keys of the multi-agent env.
 
     Version History
-        * v0: initial release.
+        * v0: initial release (``pursuit_env.single_agent`` before 0.4.0).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -75,37 +80,17 @@ class SingleAgentEnv(gymnasium.Env):
         render_mode: str | None = None,
         **cfg: Any,
     ) -> None:
-        import agents
-
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.penv = PursuitEvasionEnv(render_mode=render_mode, **cfg)
-        if learner not in self.penv.possible_agents:
-            raise ValueError(
-                f"learner {learner!r} is not an agent; agents: {self.penv.possible_agents}"
-            )
+        agents = self.penv.possible_agents
+        if learner not in agents:
+            raise ValueError(f"learner {learner!r} is not an agent; agents: {agents}")
         self.learner = learner
-        others = [a for a in self.penv.possible_agents if a != learner]
-        kwargs = dict(opponent_kwargs or {})
-        if isinstance(opponents, Mapping):
-            missing = [a for a in others if a not in opponents]
-            if missing:
-                raise ValueError(f"opponents has no policy for {missing}")
-            self.policies = {
-                a: agents.make_policy(opponents[a], **kwargs)
-                if isinstance(opponents[a], str)
-                else agents.make_policy(opponents[a])
-                for a in others
-            }
-        elif isinstance(opponents, str):
-            self.policies = {a: agents.make_policy(opponents, **kwargs) for a in others}
-        else:
-            if len(others) != 1:
-                raise ValueError(
-                    "a single policy instance can drive one other agent; give a name or a mapping"
-                )
-            self.policies = {others[0]: agents.make_policy(opponents)}
+        others = [a for a in agents if a != learner]
+        self.opponents = Opponents(agents, others, opponents, opponent_kwargs)
+        self.policies = self.opponents.policies()
         self.observation_space = self.penv.observation_space(learner)
         self.action_space = self.penv.action_space(learner)
         self._obs: dict[str, np.ndarray] = {}
@@ -115,11 +100,9 @@ class SingleAgentEnv(gymnasium.Env):
         super().reset(seed=seed)
         # Seed s is the episode that run_episode(env, policies, seed=s) plays: the same env
         # seed and the same per-agent policy streams. Unseeded resets continue the sequence.
-        env_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        env_seed = episode_seed(seed, self.np_random)
         self._obs, infos = self.penv.reset(seed=env_seed, options=options)
-        for k, aid in enumerate(self.penv.possible_agents):
-            if aid in self.policies:
-                self.policies[aid].reset(self.penv, aid, rng=policy_rng(env_seed, k))
+        self.opponents.reset(self.penv, self.policies, env_seed)
         self._last_obs = self._obs[self.learner]
         return self._last_obs, infos[self.learner]
 
@@ -147,27 +130,10 @@ class SingleAgentEnv(gymnasium.Env):
     def close(self) -> None:
         self.penv.close()
 
-    def view(self):
+    def view(self) -> SimView:
         """The multi-agent env's snapshot of the true state."""
         return self.penv.view()
 
     @property
-    def workspace(self):
+    def workspace(self) -> Workspace:
         return self.penv.workspace
-
-
-#: Gymnasium ids registered on import, with their default keywords.
-GYM_IDS: dict[str, dict[str, Any]] = {
-    "PursuitEnv/Evade-v0": {"learner": "evader_0", "opponents": "WavePursuer"},
-    "PursuitEnv/EvadeHarmonic-v0": {"learner": "evader_0", "opponents": "HarmonicPursuer"},
-    "PursuitEnv/Pursue-v0": {"learner": "pursuer_0", "opponents": "HarmonicEvader"},
-}
-
-
-def register_gym_ids() -> None:
-    """Register :data:`GYM_IDS` with Gymnasium, skipping ids already there."""
-    for env_id, kwargs in GYM_IDS.items():
-        if env_id not in gymnasium.registry:
-            gymnasium.register(
-                env_id, entry_point="pursuit_env.single_agent:SingleAgentEnv", kwargs=kwargs
-            )

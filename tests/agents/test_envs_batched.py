@@ -1,4 +1,5 @@
-"""BatchedPursuitEnv: identical to B separate SingleAgentEnvs in a DummyVecEnv, bit for bit."""
+"""The batched envs (agents.envs.BatchedPursuitEnv, BatchedPursuitVectorEnv): identical to B
+separate SingleAgentEnvs in a DummyVecEnv / SyncVectorEnv, bit for bit."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
-from pursuit_env.single_agent import SingleAgentEnv  # noqa: E402
-from pursuit_env.vector import BatchedPursuitEnv  # noqa: E402
+import agents as A  # noqa: E402
+from agents.envs import BatchedPursuitEnv, BatchedPursuitVectorEnv, SingleAgentEnv  # noqa: E402
 
 
 def assert_same_run(B: int, steps: int, seed: int = 7, threads: int = 1, **kw) -> int:
@@ -154,8 +155,6 @@ def _same_vector_infos(a: dict, b: dict) -> None:
 def test_gymnasium_vector_env_equals_sync_vector_env(mode):
     import gymnasium
 
-    from pursuit_env.vector import BatchedPursuitVectorEnv
-
     mode = getattr(gymnasium.vector.AutoresetMode, mode)
     kw = dict(learner="evader_0", opponents="WavePursuer", max_cycles=30, map="open")
     ref = gymnasium.vector.SyncVectorEnv(
@@ -184,8 +183,6 @@ def test_gymnasium_vector_env_equals_sync_vector_env(mode):
 def test_gymnasium_vector_env_refuses_bad_arguments():
     import gymnasium
 
-    from pursuit_env.vector import BatchedPursuitVectorEnv
-
     with pytest.raises(ValueError, match="autoreset_mode"):
         BatchedPursuitVectorEnv(2, autoreset_mode=gymnasium.vector.AutoresetMode.DISABLED)
     v = BatchedPursuitVectorEnv(2, map="open")
@@ -193,3 +190,82 @@ def test_gymnasium_vector_env_refuses_bad_arguments():
         v.reset(seed=[1, 2, 3])
     with pytest.raises(ValueError, match="options"):
         v.reset(options={"starts": {}})
+
+
+class _SlowerWave(A.WavePursuer):
+    """A subclass with its own ODE (a heading turned by 30 degrees): it keeps the batch hook."""
+
+    def direction(self, sample):
+        g = super().direction(sample)
+        c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)
+        return np.stack([c * g[..., 0] - s * g[..., 1], s * g[..., 0] + c * g[..., 1]], -1)
+
+
+class _OwnDecision(A.WavePursuer):
+    """A subclass that replaces the scalar decision: it is played one object per copy."""
+
+    def _decide(self, view):
+        return 0.5 * super()._decide(view)
+
+
+def test_subclasses_keep_batching_and_equal_separate_envs():
+    from agents.envs.opponents import PerCopy
+    from agents.pursuers import FieldPursuerCopies
+
+    kw = dict(learner="evader_0", max_cycles=30, map="open")
+    venv = BatchedPursuitEnv(2, opponents=_SlowerWave(), **kw)
+    assert isinstance(venv.opponents["pursuer_0"], FieldPursuerCopies)
+    assert isinstance(
+        BatchedPursuitEnv(2, opponents=_OwnDecision(), **kw).opponents["pursuer_0"], PerCopy
+    )
+    for cls in (_SlowerWave, _OwnDecision):
+        ref = DummyVecEnv([lambda cls=cls: SingleAgentEnv(opponents=cls(), **kw) for _ in range(3)])
+        bat = BatchedPursuitEnv(3, threads=1, opponents=cls(), **kw)
+        ref.seed(4)
+        bat.seed(4)
+        np.testing.assert_array_equal(ref.reset(), bat.reset())
+        rng = np.random.default_rng(1)
+        for _ in range(40):
+            act = rng.uniform(-1, 1, size=(3, 2)).astype(np.float32)
+            for x, y in zip(ref.step(act)[:3], bat.step(act)[:3], strict=True):
+                np.testing.assert_array_equal(x, y)
+
+
+def test_batch_hook_is_asked_not_the_type():
+    from pursuit_env.batch import BatchedCopies
+
+    sim = BatchedCopies(2, map="open").sim
+    assert A.WavePursuer().batch_player(sim, "pursuer_0") is not None
+    assert A.DiffusionPursuer().batch_player(sim, "pursuer_0") is not None
+    assert A.WavePursuer(boundary="neumann").batch_player(sim, "pursuer_0") is None  # BVP-2
+    assert A.HarmonicPursuer().batch_player(sim, "pursuer_0") is None  # quasi-stationary
+    assert A.PurePursuit().batch_player(sim, "pursuer_0") is None  # no hook
+    with pytest.raises(ValueError, match="plays the pursuer team"):
+        A.WavePursuer().batch_player(sim, "evader_0")
+    with pytest.raises(ValueError, match="plays the pursuer team"):
+        BatchedPursuitEnv(2, learner="pursuer_0", opponents="WavePursuer", map="open")
+
+
+def test_opponents_by_mapping_with_specs_and_instances():
+    kw = dict(learner="evader_0", n_evaders=2, n_pursuers=2, max_cycles=20, map="open")
+
+    def opp():
+        return {
+            "pursuer_0": "WavePursuer:ode=paper",
+            "pursuer_1": A.PurePursuit(),
+            "evader_1": "RandomEvader",
+        }
+
+    ref = DummyVecEnv([lambda: SingleAgentEnv(opponents=opp(), **kw) for _ in range(2)])
+    given = opp()
+    bat = BatchedPursuitEnv(2, threads=1, opponents=given, **kw)
+    assert bat.opponents["pursuer_0"].policy.ode == "paper"
+    assert bat.opponents["pursuer_1"].policies[0] is not given["pursuer_1"]  # deep copies
+    ref.seed(2)
+    bat.seed(2)
+    np.testing.assert_array_equal(ref.reset(), bat.reset())
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        act = rng.uniform(-1, 1, size=(2, 2)).astype(np.float32)
+        for x, y in zip(ref.step(act)[:3], bat.step(act)[:3], strict=True):
+            np.testing.assert_array_equal(x, y)

@@ -1,0 +1,77 @@
+"""pursuit_env.batch.BatchedCopies (policy-free): copy e seeded s is parallel_env seeded s."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pursuit_env import pursuit_evasion_v0
+from pursuit_env.batch import BatchedCopies
+from pursuit_env.step import check_actions
+
+CFG = dict(map="open", n_pursuers=2, n_evaders=2, max_cycles=60, pursuer_speed=1.5)
+
+
+def test_each_copy_equals_the_parallel_env_with_the_same_actions():
+    B, seeds = 3, (4, 5, 6)
+    core = BatchedCopies(B, **CFG)
+    envs = [pursuit_evasion_v0.parallel_env(**CFG) for _ in range(B)]
+    obs = [env.reset(seed=s)[0] for env, s in zip(envs, seeds, strict=True)]
+    for e, s in enumerate(seeds):
+        core.reset_copy(e, s)
+    batch_obs = core.observe()
+    ids = core.possible_agents
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(80):
+        u = rng.uniform(-1.2, 1.2, (B, len(ids), 2))
+        live = core.live()
+        for e, env in enumerate(envs):
+            if env.agents:
+                assert [ids[i] for i in np.flatnonzero(live[e])] == env.agents
+                for a in env.agents:
+                    np.testing.assert_array_equal(obs[e][a], batch_obs[e, ids.index(a)])
+        run = np.array([bool(env.agents) for env in envs])
+        rewards, terminated, truncated, after = core.step(u.copy(), run)
+        infos = core.infos(after=after)
+        batch_obs = core.observe()
+        for e, env in enumerate(envs):
+            if not run[e]:
+                assert not rewards[e].any() and not terminated[e].any() and not truncated[e]
+                continue
+            out = env.step({a: u[e, ids.index(a)] for a in env.agents})
+            obs[e] = out[0]
+            for a in out[0]:
+                i = ids.index(a)
+                assert out[1][a] == rewards[e, i]
+                assert out[2][a] == terminated[e, i] and out[3][a] == truncated[e]
+                for key, value in out[4][a].items():
+                    np.testing.assert_array_equal(value, infos[e][i][key])
+            ended += not env.agents
+    assert ended >= 1  # a copy finished and stood still while the others ran
+
+
+def test_refusals():
+    with pytest.raises(ValueError, match="num_envs"):
+        BatchedCopies(0)
+    with pytest.raises(ValueError, match="render"):
+        BatchedCopies(2, render_mode="rgb_array")
+    with pytest.raises(ValueError, match="observe_field"):
+        BatchedCopies(2, observe_field=True)
+    with pytest.raises(TypeError, match="mapp"):
+        BatchedCopies(2, mapp="open")
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros((3, 2)), r"shape \(2, 2\), got \(3, 2\)"),
+        (np.array([[True, False]] * 2), "real number array, got dtype bool"),
+        (np.array([[0.0, np.nan], [0.0, 0.0]]), r"finite, got \[0.0, nan\] in row 0"),
+        ([[0, 1], [2]], "not an array"),
+    ],
+)
+def test_check_actions_names_what_is_wrong(bad, match):
+    with pytest.raises(ValueError, match=match):
+        check_actions("actions", bad, (2, 2))
+    assert check_actions("a", [[1, 2], [3, 4]], (2, 2)).dtype == np.float64
