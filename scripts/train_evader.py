@@ -91,7 +91,7 @@ class Args:
     n_envs: int = 2
     """parallel envs: SubprocVecEnv when > 1, else DummyVecEnv (or the copies of --vec-env batched)"""
     vec_env: str = "subproc"
-    """subproc (SubprocVecEnv / DummyVecEnv over single envs) or batched (pursuit_env.vector.BatchedPursuitEnv: the same episodes, stepped together)"""
+    """subproc (SubprocVecEnv / DummyVecEnv over single envs) or batched (agents.envs.BatchedPursuitEnv: the same episodes, stepped together)"""
     seed: int = 0
     """seeds SB3 (python, numpy, torch) and the training envs (seed + i), in [0, 2**32 - 1]; keep seeds below 10000"""
     eval_seed_offset: int = 1000
@@ -319,7 +319,7 @@ def check_args(args: Args) -> None:
     if args.env_id not in gymnasium.registry:
         raise UsageError(
             f"{flag('env_id')}: unknown env id {args.env_id!r}; registered: "
-            f"{sorted(pursuit_env.single_agent.GYM_IDS)}"
+            f"{sorted(pursuit_env.registration.GYM_IDS)}"
         )
     if args.run_name is not None and not args.run_name.strip():
         raise UsageError(f"{flag('run_name')} must not be empty")
@@ -625,9 +625,9 @@ def probe_env(args: Args, kwargs: dict[str, Any]) -> dict[str, Any]:
 def make_venv(args: Args, kwargs: dict[str, Any]) -> VecEnv:
     """The training envs: ``--n-envs`` single envs (subprocesses when > 1) or one batched env."""
     if args.vec_env == "batched":
-        from pursuit_env.vector import BatchedPursuitEnv
+        from agents.envs import BatchedPursuitEnv
 
-        defaults = pursuit_env.single_agent.GYM_IDS[args.env_id]
+        defaults = pursuit_env.registration.GYM_IDS[args.env_id]
         try:
             return VecMonitor(BatchedPursuitEnv(args.n_envs, **{**defaults, **kwargs}))
         except (TypeError, ValueError) as e:
