@@ -286,7 +286,7 @@ def test_metadata_is_standard_json(tmp_path):
 WIDE_MODEL = """
 import sys
 from stable_baselines3 import PPO
-from pursuit_env.single_agent import SingleAgentEnv
+from agents.envs import SingleAgentEnv
 
 env = SingleAgentEnv("evader_0", "PurePursuit", map="open", max_cycles=20)
 PPO("MlpPolicy", env, policy_kwargs={"net_arch": [33000]}, seed=0, device="cpu").save(sys.argv[1])
