@@ -114,7 +114,7 @@ def test_layout_is_checked_as_an_opponent_in_the_single_agent_and_batched_envs()
         **kwargs,
     )
     ok.reset(seed=0)
-    from pursuit_env.vector import BatchedPursuitEnv
+    from agents.envs import BatchedPursuitEnv
 
     batched = BatchedPursuitEnv(
         2, learner="pursuer_0", opponent_kwargs={"path": str(SHIPPED)}, n_rays=7, **kwargs
