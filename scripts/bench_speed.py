@@ -155,7 +155,7 @@ def peers() -> tuple[dict[str, Callable[[], object]], list[str]]:
 
 
 def single_agent_steps_per_second(steps: int) -> float:
-    from pursuit_env.single_agent import SingleAgentEnv
+    from agents.envs import SingleAgentEnv
 
     env = SingleAgentEnv(learner="evader_0", opponents="WavePursuer")
     env.reset(seed=0)
@@ -169,7 +169,7 @@ def single_agent_steps_per_second(steps: int) -> float:
 
 
 def batched_steps_per_second(B: int, steps: int, threads: int | None) -> float:
-    from pursuit_env.vector import BatchedPursuitEnv
+    from agents.envs import BatchedPursuitEnv
 
     venv = BatchedPursuitEnv(B, learner="evader_0", opponents="WavePursuer", threads=threads)
     venv.seed(0)
@@ -184,7 +184,7 @@ def batched_steps_per_second(B: int, steps: int, threads: int | None) -> float:
 
 
 def _single_env():
-    from pursuit_env.single_agent import SingleAgentEnv
+    from agents.envs import SingleAgentEnv
 
     return SingleAgentEnv(learner="evader_0", opponents="WavePursuer")
 
@@ -399,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_train:
         from stable_baselines3.common.vec_env import SubprocVecEnv
 
-        from pursuit_env.vector import BatchedPursuitEnv
+        from agents.envs import BatchedPursuitEnv
 
         B = 4 if q else 8
         ts, n_steps = (512, 64) if q else (16384, 256)
