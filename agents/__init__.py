@@ -1,7 +1,9 @@
 """Policies for pursuit_env: the paper's scripted planners, baselines and passive targets.
 
 Every policy follows one interface: ``reset(env, agent_id, *, rng=None)`` then
-``act(observation) -> action``. :func:`make_policy` builds one by name.
+``act(observation) -> action``. :func:`make_policy` builds one by name. The envs that
+embed these policies as opponents (single-agent, batched, scripted teams) are in
+:mod:`agents.envs`; this package builds on :mod:`pursuit_env`, never the other way.
 """
 
 from __future__ import annotations

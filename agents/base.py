@@ -6,6 +6,11 @@ step: called twice before the env steps, it returns the same action and advances
 internal state. Scripted policies have full information by design (the paper's
 assumption 4): they read the true state through ``env.unwrapped.view()`` and own their
 potential fields, which they advance by the env's ``dt``.
+
+In an env of ``B`` copies (:mod:`agents.envs`) a policy is asked for its batch hook,
+:meth:`Policy.batch_player`: a :class:`CopyPlayer` that plays every copy at once, or None,
+and then one policy object plays each copy. Either way :func:`as_action` is the output
+check, for one action or a batch of them.
 """
 
 from __future__ import annotations
