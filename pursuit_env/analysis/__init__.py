@@ -1,0 +1,41 @@
+"""Measuring episodes and reporting them: metrics of a pursuit, and the statistics over seeds.
+
+- :mod:`pursuit_env.analysis.metrics`: per episode, closing in and holding a lock
+  (Figs. 14-17, 20), time and reversals in a region (Figs. 11-13), the curvature of the
+  evader's path and its correlation with drops of the distance (Fig. 18).
+- :mod:`pursuit_env.analysis.stats`: over seeds, the Wilson interval of a capture rate and
+  a bootstrap interval of a mean, and how a report prints them.
+"""
+
+from .metrics import (
+    LOCK_RADIUS,
+    closing_step,
+    curvature_drop_correlation,
+    fraction_within,
+    late_evader_spread,
+    late_mean_distance,
+    max_distance_after_closing,
+    path_curvature,
+    relative_distance,
+    time_in_box,
+    x_reversals_in_box,
+)
+from .stats import bootstrap_mean_ci, format_mean_ci, format_rate, wilson_interval
+
+__all__ = [
+    "LOCK_RADIUS",
+    "bootstrap_mean_ci",
+    "closing_step",
+    "curvature_drop_correlation",
+    "format_mean_ci",
+    "format_rate",
+    "fraction_within",
+    "late_evader_spread",
+    "late_mean_distance",
+    "max_distance_after_closing",
+    "path_curvature",
+    "relative_distance",
+    "time_in_box",
+    "wilson_interval",
+    "x_reversals_in_box",
+]

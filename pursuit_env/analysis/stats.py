@@ -1,0 +1,81 @@
+"""Small statistics for experiment reports: binomial and bootstrap confidence intervals.
+
+The benchmark and the paper's reproduction report a capture rate ``k / n`` with its Wilson
+score interval, and a mean over seeds with a percentile-bootstrap interval; both are 95%
+intervals and are printed the same way by :func:`format_rate` and :func:`format_mean_ci`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+__all__ = ["bootstrap_mean_ci", "format_mean_ci", "format_rate", "wilson_interval"]
+
+
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``k / n`` (95% for ``z = 1.96``).
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials; ``n = 0`` gives ``(nan, nan)``.
+    z : float
+        The normal quantile of the interval's level.
+
+    Returns
+    -------
+    (float, float)
+        The interval's bounds, clipped to ``[0, 1]``.
+    """
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def bootstrap_mean_ci(
+    values: Iterable[float | None], seed: int = 0, n_boot: int = 2000
+) -> tuple[float, float, float]:
+    """Mean and a percentile-bootstrap 95% interval; None and non-finite values are dropped.
+
+    Parameters
+    ----------
+    values : iterable of float or None
+        One number per seed (None: undefined for that seed, e.g. never captured).
+    seed : int
+        Seeds the resampling, so a report repeats.
+    n_boot : int
+        Bootstrap resamples.
+
+    Returns
+    -------
+    (float, float, float)
+        ``(mean, low, high)``; all NaN without a finite value, all the value with one.
+    """
+    x = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
+    if x.size == 0:
+        return (math.nan, math.nan, math.nan)
+    if x.size == 1:
+        return (float(x[0]), float(x[0]), float(x[0]))
+    rng = np.random.default_rng(seed)
+    boots = rng.choice(x, size=(n_boot, x.size)).mean(axis=1)
+    return (float(x.mean()), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5)))
+
+
+def format_mean_ci(m: tuple[float, float, float], unit: str = "", digits: int = 2) -> str:
+    """``"1.23 [0.98, 1.51]"`` for a :func:`bootstrap_mean_ci` result (``"-"`` if undefined)."""
+    if not np.isfinite(m[0]):
+        return "-"
+    return f"{m[0]:.{digits}f}{unit} [{m[1]:.{digits}f}, {m[2]:.{digits}f}]"
+
+
+def format_rate(k: int, n: int) -> str:
+    """``"7/10 [0.40, 0.89]"``: ``k`` of ``n`` with the :func:`wilson_interval`."""
+    lo, hi = wilson_interval(k, n)
+    return f"{k}/{n} [{lo:.2f}, {hi:.2f}]"

@@ -1,0 +1,133 @@
+"""pursuit_env.analysis: the episode metrics on episodes built by hand, and the statistics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pursuit_env.analysis import (
+    LOCK_RADIUS,
+    bootstrap_mean_ci,
+    closing_step,
+    curvature_drop_correlation,
+    format_mean_ci,
+    format_rate,
+    fraction_within,
+    late_evader_spread,
+    late_mean_distance,
+    max_distance_after_closing,
+    path_curvature,
+    relative_distance,
+    time_in_box,
+    wilson_interval,
+    x_reversals_in_box,
+)
+from pursuit_env.rollout import Episode
+
+
+def episode(evader_xy: np.ndarray, d: np.ndarray, dt: float = 0.1) -> Episode:
+    """A 1 v 1 episode: the evader along ``evader_xy``, the pursuer ``d`` metres to its left."""
+    T = len(d)
+    pos = np.zeros((T, 2, 2))
+    pos[:, 1] = evader_xy
+    pos[:, 0] = evader_xy - np.column_stack([d, np.zeros(T)])
+    return Episode(
+        ("pursuer_0", "evader_0"),
+        dt,
+        np.arange(T) * dt,
+        pos,
+        d.reshape(T, 1, 1),
+        {"evader_0": None},
+        None,
+        False,
+        False,
+        0,
+        {},
+    )
+
+
+def test_lock_metrics():
+    d = np.array([5, 4, 3, 1.4, 1.2, 1.6, 1.0])
+    ep = episode(np.zeros((7, 2)), d)
+    assert LOCK_RADIUS == 1.5
+    assert np.array_equal(relative_distance(ep), d)
+    assert closing_step(ep) == 3
+    assert closing_step(ep, radius=1.1) == 6
+    assert max_distance_after_closing(ep) == pytest.approx(1.6)
+    never = episode(np.zeros((3, 2)), np.array([5.0, 4, 3]))
+    assert closing_step(never) is None and max_distance_after_closing(never) == math.inf
+    assert fraction_within(ep, 1.5) == pytest.approx(3 / 7)
+    assert fraction_within(ep, 1.5, after=0.35) == pytest.approx(2 / 3)  # 1.2, 1.6, 1.0
+    assert late_mean_distance(ep) == pytest.approx(np.mean([1.4, 1.2, 1.6, 1.0]))
+
+
+def test_late_evader_spread_is_the_rms_distance_from_the_late_mean_position():
+    xy = np.zeros((8, 2))
+    xy[4:] = [[0, 0], [2, 0], [0, 0], [2, 0]]  # about (1, 0), 1 m off at every sample
+    assert late_evader_spread(episode(xy, np.ones(8))) == pytest.approx(1.0)
+
+
+def test_time_and_reversals_in_a_box():
+    # The pursuer (1 m left of the evader) goes right, left, right inside x in (0, 10).
+    x = np.concatenate([np.arange(1, 6), np.arange(4, 1, -1), np.arange(3, 7)]).astype(float)
+    xy = np.column_stack([x + 1.0, np.full(len(x), 5.0)])
+    ep = episode(xy, np.ones(len(x)))
+    box = (0.0, 10.0, 4.0, 6.0)
+    assert time_in_box(ep, box) == pytest.approx(len(x) * 0.1)
+    assert time_in_box(ep, (0.0, 10.0, 6.0, 8.0)) == 0.0  # y = 5 is outside
+    assert x_reversals_in_box(ep, box) == 2
+
+
+def test_curvature_of_a_circle():
+    t = np.arange(0, 20, 0.1)
+    R = 3.0
+    xy = np.column_stack([R * np.cos(t / R), R * np.sin(t / R)])  # 1 m/s
+    k = path_curvature(xy, 0.1)
+    assert np.median(k[10:-10]) == pytest.approx(1 / R, rel=0.02)
+    assert np.all(path_curvature(np.zeros((50, 2)), 0.1) == 0.0)  # at rest: no heading
+
+
+def test_drop_curvature_correlation_detects_coincidence_and_not_chance():
+    rng = np.random.default_rng(0)
+    dt, T = 0.1, 900
+    heading = np.zeros(T)
+    turns = np.sort(rng.choice(np.arange(50, T - 50), 12, replace=False))
+    for k in turns:
+        heading[k:] += rng.choice([-1, 1]) * 1.2
+    xy = np.cumsum(np.column_stack([np.cos(heading), np.sin(heading)]) * dt, axis=0)
+    rate = np.full(T, -0.02)  # distance grows slowly...
+    for k in turns:
+        rate[k - 5 : k + 5] = 0.15  # ...and drops at every turn
+    d = 5.0 - np.cumsum(rate)
+    r, p = curvature_drop_correlation(episode(xy, d), seed=1)
+    assert r > 0.2 and p < 0.05
+    d_shuffled = 5.0 - np.cumsum(np.roll(rate, 200))
+    r0, p0 = curvature_drop_correlation(episode(xy, d_shuffled), seed=1)
+    assert r0 < r and p0 > 0.05
+    short = episode(xy[:15], d[:15])
+    assert all(math.isnan(v) for v in curvature_drop_correlation(short, seed=1))
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(10, 10)
+    assert hi == 1.0 and lo == pytest.approx(0.722, abs=1e-3)
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(0.237, abs=1e-3) and hi == pytest.approx(0.763, abs=1e-3)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_bootstrap_mean_ci_drops_undefined_values_and_repeats():
+    assert all(math.isnan(v) for v in bootstrap_mean_ci([None, math.nan]))
+    assert bootstrap_mean_ci([2.0, None]) == (2.0, 2.0, 2.0)
+    m, lo, hi = bootstrap_mean_ci([1.0, 2.0, 3.0, math.inf])
+    assert m == 2.0 and 1.0 <= lo < m < hi <= 3.0
+    assert bootstrap_mean_ci([1.0, 2.0, 3.0]) == (m, lo, hi)  # seeded
+
+
+def test_formats():
+    assert format_rate(5, 10) == "5/10 [0.24, 0.76]"
+    assert format_mean_ci((1.234, 1.0, 1.5)) == "1.23 [1.00, 1.50]"
+    assert format_mean_ci((1.234, 1.0, 1.5), unit=" m", digits=1) == "1.2 m [1.0, 1.5]"
+    assert format_mean_ci((math.nan, math.nan, math.nan)) == "-"
