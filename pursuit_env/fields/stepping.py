@@ -34,7 +34,11 @@ from .operators import Boundary, _disc_weights, batch_disc_weights
 
 
 def _rows(d, nx, size):
-    """The degree over rows 1 .. ny-2: a slice of the grid array, or the uniform value."""
+    """The degree over rows 1 .. ny-2: a slice of the grid array, or the uniform value.
+
+    The compiled code takes the overload below (one specialisation per type of ``d``); this
+    body is what runs with ``NUMBA_DISABLE_JIT=1``."""
+    return d[nx : size - nx] if isinstance(d, np.ndarray) else d
 
 
 @overload(_rows, jit_options={"cache": True})
@@ -45,7 +49,8 @@ def _rows_impl(d, nx, size):
 
 
 def _at(d, i):
-    """``d[i]``, or ``d`` itself for a uniform degree."""
+    """``d[i]``, or ``d`` itself for a uniform degree (compiled: the overload below)."""
+    return d[i] if isinstance(d, np.ndarray) else d
 
 
 @overload(_at, inline="always", jit_options={"cache": True})
