@@ -9,7 +9,8 @@ Gymnasium envs. It reads no privileged state; ``env.view()`` is used only for th
 count that keeps ``act`` idempotent within one env step.
 
 The algorithm comes from the JSON written next to the model by
-``scripts/train_evader.py`` (``model.zip`` -> ``model.json``, key ``"algo"``); without one,
+``scripts/train_evader.py`` (``model.zip`` -> ``model.json``, key ``"algo"``; the format,
+its writer and this reader are :mod:`agents.model_config`); without one,
 PPO and then SAC are tried. stable-baselines3 (and so torch) is imported only when a model
 is loaded, so ``import agents`` stays light.
 
@@ -29,7 +30,6 @@ keys (JSON written before the setting existed, such as the shipped model's).
 
 from __future__ import annotations
 
-import json
 import warnings
 from pathlib import Path
 from typing import Any
@@ -37,24 +37,14 @@ from typing import Any
 import numpy as np
 
 from pursuit_env.config import EnvConfig
-from pursuit_env.observations import observation_size
 from pursuit_env.sim import SimView
 
 from .base import Policy
+from .model_config import LAYOUT_KEYS, read_config, recorded_layout
 
 __all__ = ["LAYOUT_KEYS", "LearnedPolicy", "load_model"]
 
 ALGOS = ("ppo", "sac")
-
-#: The env settings that fix what each observation entry means (see
-#: :mod:`pursuit_env.observations`): the team sizes (which rows are agents, and of which
-#: team), ``n_rays`` and ``observe_field`` (which entries are rays, which field features),
-#: ``ray_range`` (the metres a ray entry of 1 stands for) and ``max_cycles`` (the time
-#: remaining entry is ``1 - step / max_cycles``). Not in the list, on purpose: the map and
-#: the speeds, which scale positions (by the map's size) and velocities (by the largest
-#: top speed) but are what evaluation varies (other maps, speed-ratio sweeps), and ``dt``,
-#: which cancels out of the time entry.
-LAYOUT_KEYS = ("n_pursuers", "n_evaders", "n_rays", "ray_range", "observe_field", "max_cycles")
 
 #: Loaded models by (resolved path, mtime, size, algo): a benchmark builds one policy per
 #: episode, and inference never changes a model.
@@ -80,82 +70,6 @@ def _model_path(path: str | Path) -> Path:
     if not p.is_file():
         raise FileNotFoundError(f"no trained model at {str(path)!r} (expected an SB3 .zip file)")
     return p
-
-
-def config_path(model_path: str | Path) -> Path:
-    """The JSON written next to a model by ``scripts/train_evader.py``."""
-    return Path(model_path).with_suffix(".json")
-
-
-def _kind(x: Any) -> str:
-    """How JSON would call ``x``'s type, for messages: ``"a list"``, ``"null"``, ..."""
-    if x is None:
-        return "null"
-    if isinstance(x, bool):
-        return "a boolean"
-    if isinstance(x, int | float):
-        return "a number"
-    return {str: "a string", list: "a list", dict: "an object"}.get(type(x), type(x).__name__)
-
-
-def read_config(model_path: str | Path) -> dict:
-    """The model's saved training config, or ``{}`` when there is none.
-
-    Parameters
-    ----------
-    model_path : str or Path
-        The model's ``.zip``; the config is the ``.json`` beside it.
-
-    Returns
-    -------
-    dict
-        The parsed JSON object.
-
-    Raises
-    ------
-    ValueError
-        If the file is not JSON, does not hold a JSON object, or its ``env_config`` is
-        not an object; the message names the file.
-    """
-    cp = config_path(model_path)
-    if not cp.is_file():
-        return {}
-    try:
-        cfg = json.loads(cp.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"the model config {cp} is not valid JSON: {e}") from None
-    if not isinstance(cfg, dict):
-        raise ValueError(
-            f"the model config {cp} must hold a JSON object (the training's settings, as "
-            f"scripts/train_evader.py writes them), got {_kind(cfg)}"
-        )
-    env_config = cfg.get("env_config")
-    if env_config is not None and not isinstance(env_config, dict):
-        raise ValueError(
-            f"the model config {cp}: 'env_config' must be a JSON object (the env's "
-            f"settings), got {_kind(env_config)}"
-        )
-    return cfg
-
-
-def recorded_layout(config: dict) -> dict[str, Any]:
-    """The :data:`LAYOUT_KEYS` a model's config records (see the module docstring).
-
-    ``observe_field``, when missing, is inferred from ``observation_shape``: with the team
-    sizes and ``n_rays`` known, the shape leaves 0 (off) or 3 (on) entries for it.
-    """
-    env_config = config.get("env_config") or {}
-    layout = {k: env_config[k] for k in LAYOUT_KEYS if k in env_config}
-    shape = config.get("observation_shape")
-    if "observe_field" not in layout and isinstance(shape, list) and len(shape) == 1:
-        try:
-            n = int(layout["n_pursuers"]) + int(layout["n_evaders"])
-            base = observation_size(n, int(layout["n_rays"]))
-        except (KeyError, TypeError, ValueError):
-            return layout
-        if shape[0] in (base, base + 3):
-            layout["observe_field"] = shape[0] == base + 3
-    return layout
 
 
 def _find_config(env: Any) -> EnvConfig | None:

@@ -14,7 +14,8 @@ timesteps and each team's mean episode return. Outputs in ``<out-dir>/<run-name>
 a team from it), ``checkpoint_<iteration>/`` every ``--checkpoint-every`` iterations,
 ``progress.csv`` (one row per iteration) and ``config.json`` (the arguments, the command,
 versions and timings; standard JSON, a non-finite number written as ``null`` with a
-``<key>_reason`` beside it).
+``<key>_reason`` beside it). The parts the script is built from (the PPO config, the
+progress, the records) are :mod:`agents.rllib_training`.
 
 Examples:
 
@@ -26,265 +27,108 @@ Examples:
 
 from __future__ import annotations
 
-import argparse
 import csv
+import dataclasses
 import json
-import math
 import platform
 import shlex
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import agents
-from agents.rllib import TEAMS, init_ray, make_rllib_env, policy_mapping_fn
-from pursuit_env.jsonio import write_json
+from agents.rllib import TEAMS, init_ray, make_rllib_env
+from agents.rllib_training import (
+    RLLIB,
+    build_config,
+    env_config,
+    init_modules,
+    progress_line,
+    summarise,
+    team_setup,
+    write_config,
+)
+from pursuit_env.cli import ArgsParser, arg
 
 #: The name the env is registered under with Ray Tune.
 ENV_NAME = "pursuit_evasion_v0"
-RLLIB = "rllib"
 
 
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    """The command line (see the module docstring)."""
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+@dataclass(frozen=True)
+class Args:
+    pursuer: str = arg(
+        RLLIB,
+        help=f"'{RLLIB}' (an RLModule plays the pursuers) or a scripted policy spec from "
+        "agents.POLICIES, e.g. WavePursuer",
+        group="teams",
     )
-    team = ap.add_argument_group("teams")
-    for side, default in (("pursuer", RLLIB), ("evader", RLLIB)):
-        team.add_argument(
-            f"--{side}",
-            default=default,
-            help=f"'{RLLIB}' (an RLModule plays the {side}s) or a scripted policy spec from "
-            f"agents.POLICIES, e.g. {'WavePursuer' if side == 'pursuer' else 'HarmonicEvader'}"
-            f" (default {default})",
-        )
-    team.add_argument(
-        "--train",
+    evader: str = arg(
+        RLLIB,
+        help=f"'{RLLIB}' (an RLModule plays the evaders) or a scripted policy spec from "
+        "agents.POLICIES, e.g. HarmonicEvader",
+        group="teams",
+    )
+    train: list[str] | None = arg(
+        None,
+        help="teams PPO updates (policies_to_train); default every RLlib team",
         nargs="+",
         choices=TEAMS,
-        default=None,
-        help="teams PPO updates (policies_to_train); default every RLlib team",
+        group="teams",
     )
-    team.add_argument(
-        "--init-from",
-        default=None,
+    init_from: str | None = arg(
+        None,
         help="an algo.save() checkpoint whose team modules (those of the same ids) start this run",
+        group="teams",
     )
-    env = ap.add_argument_group("env")
-    env.add_argument("--map", default="cluttered")
-    env.add_argument("--max-cycles", type=int, default=300, help="steps of dt before truncation")
-    env.add_argument(
-        "--env-kwargs",
-        default="{}",
+    map: str = arg("cluttered", help="a map preset", group="env")
+    max_cycles: int = arg(300, help="steps of dt before truncation", group="env")
+    env_kwargs: str = arg(
+        "{}",
         help="JSON dict of further env configuration keys, e.g. '{\"evader_speed\": 1.05}'",
+        group="env",
     )
-    ppo = ap.add_argument_group("PPO")
-    ppo.add_argument("--iterations", type=int, default=10, help="algo.train() calls")
-    ppo.add_argument(
-        "--time-budget-s", type=float, default=None, help="stop after the iteration that passes it"
+    iterations: int = arg(10, help="algo.train() calls", group="PPO")
+    time_budget_s: float | None = arg(
+        None, help="stop after the iteration that passes it (seconds)", group="PPO"
     )
-    ppo.add_argument(
-        "--train-batch-size", type=int, default=4000, help="env steps per iteration (per learner)"
-    )
-    ppo.add_argument("--minibatch-size", type=int, default=128)
-    ppo.add_argument("--num-epochs", type=int, default=10)
-    ppo.add_argument("--lr", type=float, default=3e-4)
-    ppo.add_argument("--gamma", type=float, default=0.99)
-    ppo.add_argument("--hidden", type=int, nargs="+", default=[64, 64], help="MLP layers")
-    ppo.add_argument("--seed", type=int, default=0)
-    ray_ = ap.add_argument_group("Ray")
-    ray_.add_argument(
-        "--address",
-        default=None,
+    train_batch_size: int = arg(4000, help="env steps per iteration (per learner)", group="PPO")
+    minibatch_size: int = arg(128, help="SGD minibatch size", group="PPO")
+    num_epochs: int = arg(10, help="SGD epochs per iteration", group="PPO")
+    lr: float = arg(3e-4, help="learning rate", group="PPO")
+    gamma: float = arg(0.99, help="discount factor", group="PPO")
+    hidden: list[int] = arg([64, 64], help="MLP layers", group="PPO")
+    seed: int = arg(0, help="RLlib's seed", group="PPO")
+    address: str | None = arg(
+        None,
         help="a running Ray cluster to join (auto, 10.0.0.5:6379, ray://...); default: local",
+        group="Ray",
     )
-    ray_.add_argument(
-        "--num-cpus",
-        type=int,
-        default=None,
+    num_cpus: int | None = arg(
+        None,
         help="CPUs of the local Ray instance (default os.cpu_count()); ignored with --address",
+        group="Ray",
     )
-    ray_.add_argument(
-        "--num-env-runners",
-        type=int,
-        default=None,
+    num_env_runners: int | None = arg(
+        None,
         help="remote sampling actors (0: sample in this process); default CPUs - 1",
+        group="Ray",
     )
-    ray_.add_argument(
-        "--ship-code",
-        action="store_true",
+    ship_code: bool = arg(
+        False,
         help="upload pursuit_env and agents to the cluster's workers (Ray runtime_env)",
+        group="Ray",
     )
-    out = ap.add_argument_group("output")
-    out.add_argument("--out-dir", default="results/rllib")
-    out.add_argument("--run-name", default="ppo_teams")
-    out.add_argument(
-        "--checkpoint-every", type=int, default=0, help="also save every N iterations (0: at end)"
-    )
-    return ap.parse_args(argv)
-
-
-def team_setup(args: argparse.Namespace) -> tuple[list[str], list[str], dict[str, str]]:
-    """``(rllib teams, teams to train, scripted team -> spec)``; raises ``ValueError``."""
-    scripted: dict[str, str] = {}
-    learned: list[str] = []
-    for side in TEAMS:
-        spec = getattr(args, side)
-        if spec == RLLIB:
-            learned.append(side)
-        else:
-            policy = agents.from_spec(spec)  # fail fast on a bad spec
-            if policy.team not in (side, "any"):
-                raise ValueError(
-                    f"--{side} {spec}: {type(policy).__name__} plays the {policy.team}s"
-                )
-            scripted[side] = spec
-    if not learned:
-        raise ValueError("both teams are scripted: give --pursuer or --evader 'rllib'")
-    train = list(args.train) if args.train is not None else list(learned)
-    wrong = [t for t in train if t not in learned]
-    if wrong:
-        raise ValueError(f"--train {wrong}: scripted, not RLlib teams (RLlib plays {learned})")
-    return learned, train, scripted
-
-
-def env_config(args: argparse.Namespace, scripted: dict[str, str]) -> dict[str, Any]:
-    """RLlib's ``env_config`` for :func:`agents.rllib.make_rllib_env`."""
-    extra = json.loads(args.env_kwargs)
-    if not isinstance(extra, dict):
-        raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
-    env = {"map": args.map, "max_cycles": args.max_cycles, **extra}
-    return {"env": env, "scripted": dict(scripted)}
-
-
-def build_config(
-    args: argparse.Namespace,
-    learned: list[str],
-    train: list[str],
-    cfg: dict[str, Any],
-    num_env_runners: int,
-):
-    """The ``PPOConfig``: new API stack, one RLModule per RLlib team."""
-    from ray.rllib.algorithms.ppo import PPOConfig
-    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
-    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
-    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
-
-    return (
-        PPOConfig()
-        .environment(ENV_NAME, env_config=cfg)
-        .env_runners(num_env_runners=num_env_runners)
-        .learners(num_learners=0)
-        .training(
-            train_batch_size_per_learner=args.train_batch_size,
-            minibatch_size=args.minibatch_size,
-            num_epochs=args.num_epochs,
-            lr=args.lr,
-            gamma=args.gamma,
-        )
-        .multi_agent(
-            policies=set(learned),
-            policy_mapping_fn=policy_mapping_fn,
-            policies_to_train=list(train),
-        )
-        .rl_module(
-            rl_module_spec=MultiRLModuleSpec(
-                rl_module_specs={team: RLModuleSpec() for team in learned}
-            ),
-            model_config=DefaultModelConfig(fcnet_hiddens=list(args.hidden)),
-        )
-        .debugging(seed=args.seed)
-    )
-
-
-def _num(x: Any) -> float:
-    try:
-        return float(x)
-    except (TypeError, ValueError):
-        return math.nan
-
-
-def summarise(result: dict, learned: list[str]) -> dict[str, Any]:
-    """The numbers of one ``algo.train()`` result that the progress line and CSV keep."""
-    runners = result.get("env_runners", {})
-    returns = runners.get("module_episode_returns_mean", {}) or {}
-    row: dict[str, Any] = {
-        "iteration": int(result.get("training_iteration", 0)),
-        "timesteps": int(
-            _num(
-                result.get(
-                    "num_env_steps_sampled_lifetime",
-                    runners.get("num_env_steps_sampled_lifetime", 0),
-                )
-            )
-        ),
-        "iteration_timesteps": int(_num(runners.get("num_env_steps_sampled", 0))),
-        "episodes": int(_num(runners.get("num_episodes", 0))),
-        "episode_len_mean": _num(runners.get("episode_len_mean")),
-        "time_this_iter_s": _num(result.get("time_this_iter_s")),
-    }
-    for team in learned:
-        row[f"{team}_return_mean"] = _num(returns.get(team))
-    return row
-
-
-def progress_line(row: dict[str, Any], learned: list[str]) -> str:
-    """``iter 3: 12,000 env steps (+4,000, 40 episodes), pursuer -12.30, evader 12.30, 9.1 s``."""
-    teams = ", ".join(f"{t} return {row[f'{t}_return_mean']:.2f}" for t in learned)
-    return (
-        f"iter {row['iteration']}: {row['timesteps']:,} env steps "
-        f"(+{row['iteration_timesteps']:,}, {row['episodes']} episodes), {teams}, "
-        f"{row['time_this_iter_s']:.1f} s"
-    )
-
-
-#: Why a non-finite value of config.json became null (keys as in the arguments).
-CONFIG_REASONS = {"time_budget_s": "no time budget (inf)"}
-
-
-def write_config(run_dir: str | Path, meta: dict[str, Any]) -> Path:
-    """Write ``meta`` as ``<run_dir>/config.json``, standard JSON; return the path.
-
-    Parameters
-    ----------
-    run_dir : str or Path
-        The run's folder (it exists).
-    meta : dict
-        The run's record. A value JSON has no type for is written as its ``str`` (as
-        before); a non-finite number becomes ``null`` with a ``<key>_reason`` beside it
-        (:func:`pursuit_env.jsonio.write_json`).
-    """
-    plain = json.loads(json.dumps(meta, default=str))  # NaN and inf survive as floats
-    return write_json(Path(run_dir) / "config.json", plain, reasons=CONFIG_REASONS)
-
-
-def init_modules(algo: Any, path: str | Path, learned: list[str]) -> list[str]:
-    """Load the team modules of checkpoint ``path`` into ``algo``; the teams loaded."""
-    from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE
-
-    from agents.rllib import module_dir
-
-    loaded = []
-    for team in learned:
-        try:
-            d = module_dir(path, team)
-        except ValueError:
-            continue
-        component = f"{COMPONENT_LEARNER_GROUP}/{COMPONENT_LEARNER}/{COMPONENT_RL_MODULE}/{team}"
-        algo.restore_from_path(str(d.resolve()), component=component)
-        loaded.append(team)
-    if not loaded:
-        raise ValueError(f"{path} holds none of the modules {learned}")
-    return loaded
+    out_dir: str = arg("results/rllib", help="runs go to <out_dir>/<run_name>/", group="output")
+    run_name: str = arg("ppo_teams", help="the run's folder", group="output")
+    checkpoint_every: int = arg(0, help="also save every N iterations (0: at end)", group="output")
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+    args = ArgsParser(Args, prog="train_rllib.py", description=__doc__).parse(argv)
     try:
-        learned, train, scripted = team_setup(args)
-        cfg = env_config(args, scripted)
+        learned, train, scripted = team_setup(args.pursuer, args.evader, args.train)
+        cfg = env_config(args.map, args.max_cycles, args.env_kwargs, scripted)
     except (ValueError, TypeError, json.JSONDecodeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -305,7 +149,21 @@ def main(argv: list[str] | None = None) -> int:
             runners = max(0, cpus - 1)  # one CPU for the learner in this process
         register_env(ENV_NAME, make_rllib_env)
         t0 = time.perf_counter()
-        algo = build_config(args, learned, train, cfg, runners).build_algo()
+        config = build_config(
+            ENV_NAME,
+            cfg,
+            learned,
+            train,
+            num_env_runners=runners,
+            train_batch_size=args.train_batch_size,
+            minibatch_size=args.minibatch_size,
+            num_epochs=args.num_epochs,
+            lr=args.lr,
+            gamma=args.gamma,
+            hidden=args.hidden,
+            seed=args.seed,
+        )
+        algo = config.build_algo()
         build_s = time.perf_counter() - t0
         initialised = init_modules(algo, args.init_from, learned) if args.init_from else []
         where = f"the cluster at {args.address}" if args.address else "a local instance"
@@ -343,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
             w.writerows(rows)
     meta = {
         "command": shlex.join([sys.executable, *sys.argv]) if argv is None else None,
-        "args": vars(args),
+        "args": dataclasses.asdict(args),
         "learned": learned,
         "trained": train,
         "scripted": scripted,

@@ -5,9 +5,12 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium
+import numpy as np
 import pytest
 
 import agents
@@ -183,3 +186,90 @@ def test_a_model_json_whose_env_config_is_not_an_object_is_a_clear_error(tmp_pat
         ValueError, match=r"m\.json: 'env_config' must be a JSON object .*, got a list"
     ):
         agents.LearnedPolicy(model)
+
+
+# --- the shipped model ----------------------------------------------------------------------
+
+
+def test_shipped_evader_plays_a_full_episode_against_wave_pursuer():
+    assert SHIPPED.stat().st_size < 400_000
+    cfg = json.loads(SHIPPED.with_suffix(".json").read_text())
+    assert cfg["algo"] == "ppo" and cfg["learner"] == "evader_0"
+    assert cfg["env_config"]["map"] == "cluttered" and cfg["env_config"]["max_cycles"] == 300
+
+    env = pursuit_evasion_v0.parallel_env(map="cluttered", max_cycles=300)
+    pol = agents.LearnedPolicy(path=SHIPPED)
+    space = env.action_space("evader_0")
+    actions = []
+
+    class Recorder:
+        def reset(self, env, agent_id, *, rng=None):
+            pol.reset(env, agent_id, rng=rng)
+
+        def act(self, obs):
+            a = pol.act(obs)
+            assert np.array_equal(a, pol.act(obs))  # idempotent within a step
+            actions.append(a)
+            return a
+
+    ep = run_episode(env, {"pursuer_0": agents.WavePursuer(), "evader_0": Recorder()}, seed=7)
+    assert not env.agents  # played to the end: capture or truncation
+    assert len(actions) == len(ep.times) - 1 and 1 <= len(actions) <= 300
+    assert all(a.dtype == np.float32 and a.shape == (2,) and space.contains(a) for a in actions)
+    assert not ep.entered_clutter
+    again = run_episode(
+        env, {"pursuer_0": agents.WavePursuer(), "evader_0": agents.LearnedPolicy(SHIPPED)}, seed=7
+    )
+    assert np.array_equal(ep.positions, again.positions, equal_nan=True)  # deterministic
+
+
+def test_shipped_evader_is_an_opponent_in_the_single_agent_env():
+    env = gymnasium.make(
+        "PursuitEnv/Pursue-v0",
+        map="open",
+        max_cycles=300,  # the training's: the time-remaining entry means the same
+        opponents="LearnedPolicy",
+        opponent_kwargs={"path": str(SHIPPED)},
+    )
+    obs, _ = env.reset(seed=0)
+    start = env.unwrapped.view().positions[1].copy()
+    for _ in range(300):
+        obs, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
+        if term or trunc:
+            break
+    assert trunc or term
+    assert not np.allclose(env.unwrapped.view().positions[1], start)  # the evader moved
+
+
+def test_stochastic_play_repeats_with_the_policy_rng():
+    pol = agents.LearnedPolicy(SHIPPED, deterministic=False)
+    obs = np.zeros(24, dtype=np.float32)
+    a = pol.predict(obs, np.random.default_rng(1))
+    b = pol.predict(obs, np.random.default_rng(1))
+    c = pol.predict(obs, np.random.default_rng(2))
+    assert np.array_equal(a, b) and not np.array_equal(a, c) and np.all(np.abs(a) <= 1)
+
+
+def test_missing_model_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no trained model at"):
+        agents.LearnedPolicy(path=tmp_path / "nope.zip")
+    with pytest.raises(FileNotFoundError, match="nope"):
+        agents.make_policy("LearnedPolicy", path=str(tmp_path / "nope"))
+
+
+def test_observation_shape_mismatch_is_a_clear_error():
+    pol = agents.LearnedPolicy(SHIPPED)
+    env = pursuit_evasion_v0.parallel_env(map="open", n_rays=4, max_cycles=300)  # 20, not 24
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(20,\).*\(24,\).*n_rays 8 in training, 4 here"):
+        pol.reset(env, "evader_0")
+    with pytest.raises(ValueError, match=r"observation has shape \(25,\)"):
+        pol.predict(np.zeros(25, dtype=np.float32))
+    bigger = pursuit_evasion_v0.parallel_env(map="open", n_evaders=2, max_cycles=300)
+    with pytest.raises(ValueError, match="n_evaders 1 in training, 2 here"):
+        run_episode(bigger, {a: pol for a in ("pursuer_0", "evader_0", "evader_1")}, seed=0)
+
+
+def test_importing_agents_does_not_import_torch():
+    code = "import sys, agents; assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)

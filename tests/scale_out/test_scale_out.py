@@ -7,9 +7,9 @@ with tiny batches. Skipped where RLlib is not installed; ``.ci/ray`` runs them.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
+import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -27,6 +27,7 @@ torch = pytest.importorskip("torch")
 
 import agents  # noqa: E402
 from agents.rllib import RLlibPolicy, make_rllib_env, module_dir  # noqa: E402
+from agents.rllib_training import build_config, env_config, init_modules, team_setup  # noqa: E402
 from pursuit_env import pursuit_evasion_v0  # noqa: E402
 from pursuit_env.rollout import policy_rng, run_episode  # noqa: E402
 
@@ -52,21 +53,26 @@ TINY = [
 ]
 
 
-def load_script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+def run_script(name: str, argv: list[str]) -> int:
+    """Run ``python scripts/<name>.py *argv`` in this process (runpy); its exit status."""
+    path = str(ROOT / "scripts" / f"{name}.py")
+    saved = sys.argv
+    sys.argv = [path, *argv]
+    try:
+        runpy.run_path(path, run_name="__main__")
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    finally:
+        sys.argv = saved
+    return 0
 
 
 @pytest.fixture(scope="module")
 def script_run(ray_local, tmp_path_factory):
     """``scripts/train_rllib.py``: one iteration, both teams, one remote env runner."""
     out = tmp_path_factory.mktemp("rllib")
-    train = load_script("train_rllib")
     args = [*TINY, "--iterations", "1", "--num-env-runners", "1", "--out-dir", str(out)]
-    rc = train.main([*args, "--run-name", "both"])
+    rc = run_script("train_rllib", [*args, "--run-name", "both"])
     return rc, out / "both"
 
 
@@ -92,17 +98,28 @@ def test_frozen_team_keeps_its_weights_and_a_checkpoint_plays_the_modules_action
     """policies_to_train, --init-from, algo.save() and RLlibPolicy on one algorithm."""
     from ray.tune.registry import register_env
 
-    train = load_script("train_rllib")
     _, run = script_run
     source = run / "checkpoint"
-    args = train.parse_args([*TINY, "--train", "pursuer", "--seed", "3"])
-    learned, to_train, scripted = train.team_setup(args)
+    learned, to_train, scripted = team_setup("rllib", "rllib", ["pursuer"])
     assert (learned, to_train, scripted) == (["pursuer", "evader"], ["pursuer"], {})
-    register_env(train.ENV_NAME, make_rllib_env)
-    algo = train.build_config(args, learned, to_train, train.env_config(args, scripted), 0)
-    algo = algo.build_algo()
+    register_env("pursuit_evasion_v0", make_rllib_env)
+    config = build_config(
+        "pursuit_evasion_v0",
+        env_config("open", 40, "{}", scripted),  # TINY's
+        learned,
+        to_train,
+        num_env_runners=0,
+        train_batch_size=160,
+        minibatch_size=80,
+        num_epochs=1,
+        lr=3e-4,
+        gamma=0.99,
+        hidden=[16, 16],
+        seed=3,
+    )
+    algo = config.build_algo()
     try:
-        assert train.init_modules(algo, source, learned) == ["pursuer", "evader"]
+        assert init_modules(algo, source, learned) == ["pursuer", "evader"]
         obs = np.random.default_rng(0).uniform(-1, 1, (12, 24)).astype(np.float32)
 
         def module_actions(module) -> np.ndarray:
@@ -178,7 +195,6 @@ def test_ray_backend_gives_the_process_pool_tables(ray_local, script_run, tmp_pa
     """The same matrix, scripted and RLlib policies (a relative checkpoint path)."""
     _, run = script_run
     monkeypatch.chdir(run)
-    bench = load_script("benchmark")
     args = [
         "--pursuers",
         "HarmonicPursuer",
@@ -197,7 +213,9 @@ def test_ray_backend_gives_the_process_pool_tables(ray_local, script_run, tmp_pa
     # The process pool in a fresh interpreter: forking this one, connected to Ray, is unsafe.
     pool = [sys.executable, str(ROOT / "scripts" / "benchmark.py"), *args, "--processes", "2"]
     subprocess.run([*pool, "--out-dir", str(tmp_path / "p")], check=True, capture_output=True)
-    assert bench.main([*args, "--backend", "ray", "--out-dir", str(tmp_path / "r")]) == 0
+    assert (
+        run_script("benchmark", [*args, "--backend", "ray", "--out-dir", str(tmp_path / "r")]) == 0
+    )
     for name in ("episodes.csv", "summary.csv", "summary.md"):
         assert (tmp_path / "r" / name).read_bytes() == (tmp_path / "p" / name).read_bytes(), name
     table = (tmp_path / "r" / "summary.md").read_text()
@@ -205,13 +223,12 @@ def test_ray_backend_gives_the_process_pool_tables(ray_local, script_run, tmp_pa
 
 
 def test_train_script_refuses_bad_team_setups(capsys):
-    train = load_script("train_rllib")
     for bad in (
         ["--pursuer", "WavePursuer", "--evader", "HarmonicEvader"],  # nothing to learn
         ["--evader", "HarmonicEvader", "--train", "evader"],  # a scripted team to train
         ["--pursuer", "HarmonicEvader"],  # an evader's policy for the pursuers
     ):
-        assert train.main([*TINY, *bad]) == 2
+        assert run_script("train_rllib", [*TINY, *bad]) == 2
     assert "error:" in capsys.readouterr().err
 
 

@@ -1,9 +1,11 @@
-"""Training script, LearnedPolicy and the shipped model: smoke-sized, in the default run."""
+"""scripts/train_evader.py end to end, smoke-sized, in the default run: what a run saves,
+its argument checks, Ctrl-C; and that what it trains plays through LearnedPolicy and the
+benchmark. (The parts: tests/agents/test_training.py, tests/agents/test_model_config.py;
+LearnedPolicy and the shipped model: tests/agents/test_learned.py.)"""
 
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
 import os
@@ -14,9 +16,9 @@ import sys
 import time
 from pathlib import Path
 
-import gymnasium
 import numpy as np
 import pytest
+from test_scripts import run_script
 
 import agents
 import pursuit_env  # noqa: F401 - registers the Gymnasium ids
@@ -25,26 +27,20 @@ from pursuit_env.rollout import run_episode
 
 pytest.importorskip("stable_baselines3")
 
+import agents.training  # noqa: E402 - needs stable-baselines3
+from agents.training import TimeBudget  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "models" / "evader_ppo.zip"
 OPEN = '{"map": "open", "max_cycles": 50}'
 
 
-def load_script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses and worker processes look modules up by name
-    spec.loader.exec_module(mod)
-    return mod
+def train(argv: list[str]) -> int:
+    """``python scripts/train_evader.py *argv`` (in this process); its exit status."""
+    return run_script("train_evader", argv)
 
 
 @pytest.fixture(scope="module")
-def train():
-    return load_script("train_evader").main
-
-
-@pytest.fixture(scope="module")
-def ppo_run(train, tmp_path_factory):
+def ppo_run(tmp_path_factory):
     """PPO for 2048 steps on the open map, two subprocess envs, evaluation and checkpoints."""
     out = tmp_path_factory.mktemp("runs")
     argv = [
@@ -110,12 +106,11 @@ def test_trained_model_plays_through_learned_policy_and_benchmark(ppo_run, tmp_p
     assert len(ep.times) >= 2 and not ep.entered_clutter
 
     spec = f"LearnedPolicy:path={model}"
-    bench = load_script("benchmark")
     argv = [
         "--pursuers", "WavePursuer", "--evaders", spec, "--maps", "open", "--seeds", "2",
         "--max-cycles", "50", "--processes", "1", "--no-plot", "--out-dir", str(tmp_path),
     ]  # fmt: skip
-    assert bench.main(argv) == 0
+    assert run_script("benchmark", argv) == 0
     with open(tmp_path / "episodes.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["evader"] for r in rows] == [spec, spec] and [r["seed"] for r in rows] == ["0", "1"]
@@ -123,7 +118,7 @@ def test_trained_model_plays_through_learned_policy_and_benchmark(ppo_run, tmp_p
     assert spec in capsys.readouterr().out
 
 
-def test_time_budget_stops_training_and_tensorboard_is_optional(train, tmp_path, capsys):
+def test_time_budget_stops_training_and_tensorboard_is_optional(tmp_path, capsys):
     argv = [
         "--env-kwargs", OPEN, "--total-timesteps", "100000", "--n-envs", "1",
         "--time-budget-s", "0", "--eval-freq", "0", "--checkpoint-freq", "0",
@@ -141,7 +136,7 @@ def test_time_budget_stops_training_and_tensorboard_is_optional(train, tmp_path,
         assert "tensorboard is not installed" in capsys.readouterr().err
 
 
-def test_learner_and_opponents_by_name(train, tmp_path):
+def test_learner_and_opponents_by_name(tmp_path):
     argv = [
         "--learner", "pursuer_0", "--opponents", "RandomEvader", "--env-kwargs", OPEN,
         "--total-timesteps", "128", "--n-steps", "64", "--batch-size", "32", "--n-envs", "1",
@@ -155,7 +150,7 @@ def test_learner_and_opponents_by_name(train, tmp_path):
     assert pol.trained_as == "pursuer_0"
 
 
-def test_batched_vec_env_trains_and_records_the_same_config(train, tmp_path):
+def test_batched_vec_env_trains_and_records_the_same_config(tmp_path):
     argv = [
         "--vec-env", "batched", "--env-kwargs", OPEN, "--total-timesteps", "256",
         "--n-steps", "32", "--batch-size", "64", "--n-envs", "4", "--eval-freq", "0",
@@ -168,7 +163,7 @@ def test_batched_vec_env_trains_and_records_the_same_config(train, tmp_path):
     assert agents.LearnedPolicy(tmp_path / "v" / "model.zip").trained_as == "evader_0"
 
 
-def test_sac_smoke_and_algorithm_detection_without_config(train, tmp_path):
+def test_sac_smoke_and_algorithm_detection_without_config(tmp_path):
     argv = [
         "--algo", "sac", "--env-kwargs", OPEN, "--total-timesteps", "300",
         "--learning-starts", "100", "--batch-size", "32", "--n-envs", "1", "--net-arch", "32", "32",
@@ -207,7 +202,7 @@ def test_sac_smoke_and_algorithm_detection_without_config(train, tmp_path):
         (["--vec-env", "batched", "--env-kwargs", '{"observe_field": true}'], "observe_field"),
     ],
 )
-def test_bad_args_exit_2_with_one_line_and_no_run_folder(train, tmp_path, capsys, argv, message):
+def test_bad_args_exit_2_with_one_line_and_no_run_folder(tmp_path, capsys, argv, message):
     """Item 10: every argument is checked before anything is made."""
     out = tmp_path / "runs"
     small = ["--total-timesteps", "64", "--n-steps", "32", "--batch-size", "32", "--n-envs", "1"]
@@ -220,14 +215,17 @@ def test_bad_args_exit_2_with_one_line_and_no_run_folder(train, tmp_path, capsys
     assert not out.exists()
 
 
-def test_bad_args_out_dir_a_file_and_argparse(train, tmp_path, capsys):
+def test_bad_args_out_dir_a_file_and_argparse(tmp_path, capsys):
     afile = tmp_path / "f"
     afile.write_text("")
     assert train(["--out-dir", str(afile / "sub"), "--no-progress-bar"]) == 2
     assert "--out-dir" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as e:
-        train(["--algo", "dqn"])
-    assert e.value.code == 2
+    assert train(["--algo", "dqn"]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert (
+        last
+        == "train_evader.py: error: argument --algo: invalid choice: 'dqn' (choose from 'ppo', 'sac')"
+    )
 
 
 # --- item 5: captures of either team -------------------------------------------------------
@@ -248,7 +246,7 @@ FREE = {"map": "open", "max_cycles": 5}
     ("env_id", "opponents"),
     [("PursuitEnv/Pursue-v0", "HarmonicEvader"), ("PursuitEnv/Evade-v0", "PurePursuit")],
 )
-def test_captures_are_counted_for_either_team(train, tmp_path, capsys, vec_env, env_id, opponents):
+def test_captures_are_counted_for_either_team(tmp_path, capsys, vec_env, env_id, opponents):
     for name, env_kwargs, caught in (("c", CAUGHT, True), ("f", FREE, False)):
         if not caught and vec_env == "batched":
             continue
@@ -266,7 +264,7 @@ def test_captures_are_counted_for_either_team(train, tmp_path, capsys, vec_env, 
         assert f"{tr['episodes']} episodes, {tr['captures']} captures" in capsys.readouterr().out
 
 
-def test_pursuer_captures_without_terminate_on_capture_are_not_counted(train, tmp_path, capsys):
+def test_pursuer_captures_without_terminate_on_capture_are_not_counted(tmp_path, capsys):
     """Nothing tells a pursuer's episode that ran to max_cycles whether it caught the evader."""
     env_kwargs = {**CAUGHT, "terminate_on_capture": False, "max_cycles": 4}
     argv = [
@@ -293,22 +291,23 @@ def strict_json(path: Path) -> dict:
     return json.loads(path.read_text(), parse_constant=refuse)
 
 
-def test_interrupt_saves_the_model_and_json_and_returns_130(train, tmp_path, capsys):
-    from stable_baselines3.common.callbacks import BaseCallback
+def test_interrupt_saves_the_model_and_json_and_returns_130(tmp_path, capsys, monkeypatch):
+    on_step = TimeBudget._on_step
 
-    class CtrlC(BaseCallback):
-        def _on_step(self) -> bool:
-            if self.num_timesteps >= 200:
-                raise KeyboardInterrupt
-            return True
+    def ctrl_c_at_200_steps(self) -> bool:  # as a KeyboardInterrupt during learn() does
+        keep_going = on_step(self)
+        if self.num_timesteps >= 200:
+            raise KeyboardInterrupt
+        return keep_going
 
+    monkeypatch.setattr(TimeBudget, "_on_step", ctrl_c_at_200_steps)
     argv = [
         "--env-kwargs", OPEN, "--total-timesteps", "100000", "--n-steps", "64",
         "--batch-size", "64", "--n-envs", "2", "--eval-freq", "128", "--n-eval-episodes", "1",
         "--checkpoint-freq", "128", "--out-dir", str(tmp_path), "--run-name", "i",
         "--no-progress-bar",
     ]  # fmt: skip
-    assert train(argv, callbacks=[CtrlC()]) == 130
+    assert train(argv) == 130
     run = tmp_path / "i"
     cfg = strict_json(run / "model.json")
     tr = cfg["training"]
@@ -322,12 +321,10 @@ def test_interrupt_saves_the_model_and_json_and_returns_130(train, tmp_path, cap
 
 
 def test_interrupt_before_training_saves_nothing_and_returns_130(tmp_path, capsys, monkeypatch):
-    mod = load_script("train_evader")
-
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(mod, "make_venv", interrupted)
+    monkeypatch.setattr(agents.training, "make_venv", interrupted)  # the script imports it
     argv = [
         "--env-kwargs",
         OPEN,
@@ -337,7 +334,7 @@ def test_interrupt_before_training_saves_nothing_and_returns_130(tmp_path, capsy
         "b",
         "--no-progress-bar",
     ]
-    assert mod.main(argv) == 130
+    assert train(argv) == 130
     assert "interrupted before training started; nothing saved" in capsys.readouterr().err
     assert not (tmp_path / "b").exists()
 
@@ -387,7 +384,7 @@ def test_ctrl_c_in_a_terminal_saves_the_model_and_exits_130(tmp_path):
 # --- item 4: standard JSON -------------------------------------------------------------------
 
 
-def test_model_and_checkpoint_json_are_standard_json_with_an_infinite_argument(train, tmp_path):
+def test_model_and_checkpoint_json_are_standard_json_with_an_infinite_argument(tmp_path):
     argv = [
         "--env-kwargs", OPEN, "--total-timesteps", "128", "--n-steps", "64", "--batch-size", "64",
         "--n-envs", "1", "--time-budget-s", "inf", "--eval-freq", "0", "--checkpoint-freq", "128",
@@ -400,113 +397,11 @@ def test_model_and_checkpoint_json_are_standard_json_with_an_infinite_argument(t
         assert "no time budget" in cfg["args"]["time_budget_s_reason"]
 
 
-def test_rllib_config_json_is_standard_json(tmp_path):
-    rllib = load_script("train_rllib")
-    meta = {"args": {"time_budget_s": math.inf, "lr": 3e-4}, "train_s": math.nan, "cpus": 2}
-    path = rllib.write_config(tmp_path, meta)
-    assert path == tmp_path / "config.json"
-    cfg = strict_json(path)
-    assert cfg["args"] == {
-        "time_budget_s": None,
-        "time_budget_s_reason": "no time budget (inf)",
-        "lr": 3e-4,
-    }
-    assert cfg["train_s"] is None and cfg["train_s_reason"] and cfg["cpus"] == 2
-
-
-def test_help_comes_from_field_docstrings():
-    mod = load_script("train_evader")
-    docs = mod.field_docs(mod.Args)
-    import dataclasses
-
-    assert set(docs) == {f.name for f in dataclasses.fields(mod.Args)}
-    assert all(docs.values())
-    args = mod.parse_args(["--net-arch", "32", "16", "--no-progress-bar", "--time-budget-s", "5"])
-    assert args.net_arch == [32, 16] and args.progress_bar is False and args.time_budget_s == 5.0
-
-
-# --- the shipped model ----------------------------------------------------------------------
-
-
-def test_shipped_evader_plays_a_full_episode_against_wave_pursuer():
-    assert SHIPPED.stat().st_size < 400_000
-    cfg = json.loads(SHIPPED.with_suffix(".json").read_text())
-    assert cfg["algo"] == "ppo" and cfg["learner"] == "evader_0"
-    assert cfg["env_config"]["map"] == "cluttered" and cfg["env_config"]["max_cycles"] == 300
-
-    env = pursuit_evasion_v0.parallel_env(map="cluttered", max_cycles=300)
-    pol = agents.LearnedPolicy(path=SHIPPED)
-    space = env.action_space("evader_0")
-    actions = []
-
-    class Recorder:
-        def reset(self, env, agent_id, *, rng=None):
-            pol.reset(env, agent_id, rng=rng)
-
-        def act(self, obs):
-            a = pol.act(obs)
-            assert np.array_equal(a, pol.act(obs))  # idempotent within a step
-            actions.append(a)
-            return a
-
-    ep = run_episode(env, {"pursuer_0": agents.WavePursuer(), "evader_0": Recorder()}, seed=7)
-    assert not env.agents  # played to the end: capture or truncation
-    assert len(actions) == len(ep.times) - 1 and 1 <= len(actions) <= 300
-    assert all(a.dtype == np.float32 and a.shape == (2,) and space.contains(a) for a in actions)
-    assert not ep.entered_clutter
-    again = run_episode(
-        env, {"pursuer_0": agents.WavePursuer(), "evader_0": agents.LearnedPolicy(SHIPPED)}, seed=7
-    )
-    assert np.array_equal(ep.positions, again.positions, equal_nan=True)  # deterministic
-
-
-def test_shipped_evader_is_an_opponent_in_the_single_agent_env():
-    env = gymnasium.make(
-        "PursuitEnv/Pursue-v0",
-        map="open",
-        max_cycles=300,  # the training's: the time-remaining entry means the same
-        opponents="LearnedPolicy",
-        opponent_kwargs={"path": str(SHIPPED)},
-    )
-    obs, _ = env.reset(seed=0)
-    start = env.unwrapped.view().positions[1].copy()
-    for _ in range(300):
-        obs, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
-        if term or trunc:
-            break
-    assert trunc or term
-    assert not np.allclose(env.unwrapped.view().positions[1], start)  # the evader moved
-
-
-def test_stochastic_play_repeats_with_the_policy_rng():
-    pol = agents.LearnedPolicy(SHIPPED, deterministic=False)
-    obs = np.zeros(24, dtype=np.float32)
-    a = pol.predict(obs, np.random.default_rng(1))
-    b = pol.predict(obs, np.random.default_rng(1))
-    c = pol.predict(obs, np.random.default_rng(2))
-    assert np.array_equal(a, b) and not np.array_equal(a, c) and np.all(np.abs(a) <= 1)
-
-
-def test_missing_model_is_a_clear_error(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no trained model at"):
-        agents.LearnedPolicy(path=tmp_path / "nope.zip")
-    with pytest.raises(FileNotFoundError, match="nope"):
-        agents.make_policy("LearnedPolicy", path=str(tmp_path / "nope"))
-
-
-def test_observation_shape_mismatch_is_a_clear_error():
-    pol = agents.LearnedPolicy(SHIPPED)
-    env = pursuit_evasion_v0.parallel_env(map="open", n_rays=4, max_cycles=300)  # 20, not 24
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"shape \(20,\).*\(24,\).*n_rays 8 in training, 4 here"):
-        pol.reset(env, "evader_0")
-    with pytest.raises(ValueError, match=r"observation has shape \(25,\)"):
-        pol.predict(np.zeros(25, dtype=np.float32))
-    bigger = pursuit_evasion_v0.parallel_env(map="open", n_evaders=2, max_cycles=300)
-    with pytest.raises(ValueError, match="n_evaders 1 in training, 2 here"):
-        run_episode(bigger, {a: pol for a in ("pursuer_0", "evader_0", "evader_1")}, seed=0)
-
-
-def test_importing_agents_does_not_import_torch():
-    code = "import sys, agents; assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules"
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+def test_help_lists_every_argument_with_its_help(capsys):
+    assert train(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.startswith("usage: train_evader.py")
+    for flag in ("--env-id", "--n-envs", "--net-arch NET_ARCH [NET_ARCH ...]", "--time-budget-s"):
+        assert flag in text
+    assert "--progress-bar, --no-progress-bar show SB3's progress bar (tqdm + rich)" in text
+    assert "hidden layers of the policy and value (or Q) networks (default: [64, 64])" in text

@@ -1,0 +1,191 @@
+"""The JSON beside a trained model (``model.zip`` -> ``model.json``): its format, writer and reader.
+
+``scripts/train_evader.py`` writes one beside the final model, every checkpoint and the
+best model of the evaluations (:func:`write_config`); :class:`agents.LearnedPolicy` reads
+it (:func:`read_config`) for the algorithm, the team it was trained as and the
+observation layout it must be played in (:func:`recorded_layout`). It is one JSON object,
+standard JSON (:func:`pursuit_env.jsonio.write_json`: a non-finite number is ``null``
+with a ``"<key>_reason"`` beside it):
+
+=====================  ===============================================================
+``algo``               ``"ppo"`` or ``"sac"``
+``env_id``             the Gymnasium id trained on, e.g. ``"PursuitEnv/Evade-v0"``
+``learner``            the agent id trained as, e.g. ``"evader_0"``
+``opponents``          agent id -> the opponent policy's repr
+``gym_kwargs``         the keywords given to ``gymnasium.make``
+``env_config``         the env's resolved configuration (the map by its name); its
+                       :data:`LAYOUT_KEYS` fix what each observation entry means
+``observation_shape``  the learner's observation shape, e.g. ``[24]``
+``args``               the training script's arguments
+``command``            the command line that trained it
+``saved``              ``as`` (``"final"``, ``"checkpoint"`` or ``"best_model"``),
+                       ``timesteps``, and ``mean_reward`` for a best model
+``training``           ``timesteps``, ``wall_clock_s``, ``steps_per_s``, ``episodes``,
+                       ``captures`` (null with ``captures_reason`` where not countable)
+                       and ``captures_are``; for the final model also ``stopped_by``,
+                       ``interrupted``, ``script_wall_clock_s``,
+                       ``learner_process_cpu_s``, ``load_average_1min_start_end``
+``versions``           python, stable_baselines3, torch, gymnasium, numpy, pursuit_env
+=====================  ===============================================================
+
+What the reader needs is ``algo``, ``learner``, ``env_config`` and
+``observation_shape``; a model without the JSON (or with keys missing) is still played,
+checked by shape alone.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pursuit_env.jsonio import write_json
+from pursuit_env.observations import observation_size
+
+__all__ = [
+    "LAYOUT_KEYS",
+    "REASONS",
+    "config_path",
+    "json_type_name",
+    "read_config",
+    "recorded_layout",
+    "versions",
+    "write_config",
+]
+
+#: The env settings that fix what each observation entry means (see
+#: :mod:`pursuit_env.observations`): the team sizes (which rows are agents, and of which
+#: team), ``n_rays`` and ``observe_field`` (which entries are rays, which field features),
+#: ``ray_range`` (the metres a ray entry of 1 stands for) and ``max_cycles`` (the time
+#: remaining entry is ``1 - step / max_cycles``). Not in the list, on purpose: the map and
+#: the speeds, which scale positions (by the map's size) and velocities (by the largest
+#: top speed) but are what evaluation varies (other maps, speed-ratio sweeps), and ``dt``,
+#: which cancels out of the time entry.
+LAYOUT_KEYS = ("n_pursuers", "n_evaders", "n_rays", "ray_range", "observe_field", "max_cycles")
+
+#: Why a non-finite value became null, by key (the training script's arguments).
+REASONS = {"time_budget_s": "no time budget (inf)"}
+
+
+def config_path(model_path: str | Path) -> Path:
+    """The JSON beside a model: ``x.zip`` -> ``x.json``."""
+    return Path(model_path).with_suffix(".json")
+
+
+def json_type_name(x: Any) -> str:
+    """How JSON calls ``x``'s type, for messages: ``"a list"``, ``"null"``, ..."""
+    if x is None:
+        return "null"
+    if isinstance(x, bool):
+        return "a boolean"
+    if isinstance(x, int | float):
+        return "a number"
+    return {str: "a string", list: "a list", dict: "an object"}.get(type(x), type(x).__name__)
+
+
+def versions() -> dict[str, str]:
+    """The versions of what a training run used (imports stable-baselines3 and torch)."""
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    import pursuit_env
+
+    return {
+        "python": platform.python_version(),
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+        "pursuit_env": pursuit_env.__version__,
+    }
+
+
+def write_config(
+    model_path: str | Path,
+    settings: Mapping[str, Any],
+    saved: Mapping[str, Any],
+    training: Mapping[str, Any],
+    *,
+    reasons: Mapping[str, str] = REASONS,
+) -> Path:
+    """Write the JSON beside ``model_path``; return its path.
+
+    Parameters
+    ----------
+    model_path : str or Path
+        The saved model (``x.zip``; the JSON is ``x.json``).
+    settings : mapping
+        The run's constant part: ``algo`` to ``command`` in the module docstring's table.
+    saved, training : mapping
+        The entries ``saved`` and ``training``.
+    reasons : mapping
+        Why a non-finite value is null, by key (default :data:`REASONS`).
+    """
+    config = {**settings, "saved": dict(saved), "training": dict(training), "versions": versions()}
+    return write_json(config_path(model_path), config, reasons=reasons)
+
+
+def read_config(model_path: str | Path) -> dict:
+    """The model's saved training config, or ``{}`` when there is none.
+
+    Parameters
+    ----------
+    model_path : str or Path
+        The model's ``.zip``; the config is the ``.json`` beside it.
+
+    Returns
+    -------
+    dict
+        The parsed JSON object.
+
+    Raises
+    ------
+    ValueError
+        If the file is not JSON, does not hold a JSON object, or its ``env_config`` is
+        not an object; the message names the file.
+    """
+    cp = config_path(model_path)
+    if not cp.is_file():
+        return {}
+    try:
+        cfg = json.loads(cp.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"the model config {cp} is not valid JSON: {e}") from None
+    if not isinstance(cfg, dict):
+        raise ValueError(
+            f"the model config {cp} must hold a JSON object (the training's settings, as "
+            f"scripts/train_evader.py writes them), got {json_type_name(cfg)}"
+        )
+    env_config = cfg.get("env_config")
+    if env_config is not None and not isinstance(env_config, dict):
+        raise ValueError(
+            f"the model config {cp}: 'env_config' must be a JSON object (the env's "
+            f"settings), got {json_type_name(env_config)}"
+        )
+    return cfg
+
+
+def recorded_layout(config: Mapping[str, Any]) -> dict[str, Any]:
+    """The :data:`LAYOUT_KEYS` a model's config records.
+
+    ``observe_field``, when missing (JSON written before the setting existed), is inferred
+    from ``observation_shape``: with the team sizes and ``n_rays`` known, the shape leaves
+    0 (off) or 3 (on) entries for it.
+    """
+    env_config = config.get("env_config") or {}
+    layout = {k: env_config[k] for k in LAYOUT_KEYS if k in env_config}
+    shape = config.get("observation_shape")
+    if "observe_field" not in layout and isinstance(shape, list) and len(shape) == 1:
+        try:
+            n = int(layout["n_pursuers"]) + int(layout["n_evaders"])
+            base = observation_size(n, int(layout["n_rays"]))
+        except (KeyError, TypeError, ValueError):
+            return layout
+        if shape[0] in (base, base + 3):
+            layout["observe_field"] = shape[0] == base + 3
+    return layout
