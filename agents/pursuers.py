@@ -101,19 +101,19 @@ class FieldPursuer(ScriptedPolicy):
             self.field._step_trusted(elapsed, targets)
 
     def headings(self, sample: FieldSample, chase: np.ndarray | None = None) -> np.ndarray:
-        """Eq. 39 on :meth:`direction`: one unit heading per copy ``(B, 2)``.
+        """Eq. 39 on :meth:`direction`: the unit heading at each probed point.
 
-        ``sample`` is the field's probe (eq. 15) at one point per copy (shapes ``(B,)``
-        and ``(B, 2)``, or ``(B, 1)`` and ``(B, 1, 2)``). ``chase`` ``(B,)`` marks the
-        copies with something reachable to chase; the others get zero (stand still).
-        Default: every copy. The scalar decision is the batch of one.
+        ``sample`` is the field's probe (eq. 15) at one point per copy: shapes ``(B,)`` and
+        ``(B, 2)`` (the result is ``(B, 2)``), or ``(B, 1)`` and ``(B, 1, 2)``. With
+        ``chase`` ``(B,)``, the copies with something reachable to chase, the result is
+        ``(B, 2)`` with zero (stand still) for the others. The scalar decision is the
+        batch of one.
         """
-        g = self.direction(sample)
+        unit = normalise(self.direction(sample))  # eq. 39, per point
         if chase is None:
-            return normalise(g.reshape(-1, 2))
+            return unit
         out = np.zeros((chase.size, 2))
-        if chase.any():
-            out[chase] = normalise(g.reshape(chase.size, 2))[chase]
+        out[chase] = unit.reshape(chase.size, 2)[chase]
         return out
 
     def _decide(self, view: SimView) -> np.ndarray:

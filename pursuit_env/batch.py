@@ -110,7 +110,7 @@ class BatchedCopies:
         return ~self.gone & run[:, None]
 
     def step(
-        self, actions: np.ndarray, run: np.ndarray | None = None
+        self, actions: np.ndarray, run: np.ndarray | None = None, live: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """One step of the copies with ``run`` (default all) from every agent's action.
 
@@ -122,6 +122,8 @@ class BatchedCopies:
             disc (:func:`pursuit_env.kernels.limit_actions`).
         run : (B,) bool array, optional
             The copies that step; the others keep their state. Call :meth:`observe` after.
+        live : (B, N) bool array, optional
+            ``live(run)``, when the caller has it (it asked who acts before the step).
 
         Returns
         -------
@@ -137,14 +139,17 @@ class BatchedCopies:
         """
         sim = self.sim
         run = self._every if run is None else np.asarray(run, dtype=bool)
-        actions[~self.live(run)] = 0.0
+        actions[~(self.live(run) if live is None else live)] = 0.0
         kernels.limit_actions(actions)
         rew, d_after, after = advance(sim, actions, self._d_nearest, run)
         self._d_nearest[run] = d_after[run]
         truncated = run & (sim.batch_step_count >= self.config.max_cycles)
-        terminated = run[:, None] & ~sim.batch_active
-        self.gone[run] |= ~sim.batch_active[run] | truncated[run, None]
-        return np.where(run[:, None], rew, 0.0), terminated, truncated, after
+        terminated = ~sim.batch_active
+        self.gone[run] |= terminated[run] | truncated[run, None]
+        idle = ~run
+        terminated[idle] = False
+        rew[idle] = 0.0
+        return rew, terminated, truncated, after
 
     def infos(
         self,

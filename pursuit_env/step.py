@@ -39,7 +39,10 @@ def check_actions(who: str, actions: Any, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"{who} must be a real number array, got dtype {u.dtype}")
     if u.shape != shape:
         raise ValueError(f"{who} must have shape {shape}, got {u.shape}")
-    with np.errstate(over="ignore"):
+    if u.dtype.itemsize > 8:  # a long double: beyond float64 it becomes inf, refused below
+        with np.errstate(over="ignore"):
+            u = u.astype(float)
+    else:  # exact (or rounded, for large integers), never an overflow
         u = u.astype(float)
     finite = np.isfinite(u)
     if not finite.all():

@@ -96,6 +96,7 @@ class LearnerCopies:
         self.opponents: dict[str, CopyPlayer] = self._opponents.players(self.sim, self.threads)
         self._rows = [(self.possible_agents.index(a), p) for a, p in self.opponents.items()]
         self._seeds = [EpisodeSeeds() for _ in range(self.num_envs)]
+        self._every = np.ones(self.num_envs, dtype=bool)  # run: every copy (never written)
         self.observation_space = core.observation_space
         self.action_space = core.action_space
 
@@ -119,16 +120,15 @@ class LearnerCopies:
         core, li = self.core, self.learner_row
         B = self.num_envs
         a = check_actions("actions", actions, (B, 2))
-        run = np.ones(B, dtype=bool) if run is None else np.asarray(run, dtype=bool)
+        run = self._every if run is None else np.asarray(run, dtype=bool)
         live = core.live(run)
         u = np.zeros((B, len(self.possible_agents), 2))
         for i, player in self._rows:
             u[:, i] = player.act(core.obs[:, i], live[:, i])
         u[:, li] = a
-        rewards, terminated, truncated, after = core.step(u, run)
+        rewards, terminated, truncated, after = core.step(u, run, live)
         infos = [row[0] for row in core.infos(agents=(li,), after=after)]
-        rewards, terminated = (np.ascontiguousarray(x[:, li]) for x in (rewards, terminated))
-        return rewards, terminated, truncated, infos
+        return rewards[:, li].copy(), terminated[:, li].copy(), truncated, infos
 
 
 class BatchedPursuitVectorEnv(gymnasium.vector.VectorEnv):

@@ -59,9 +59,15 @@ def test_threads_change_nothing():
         act = rng.uniform(-1, 1, size=(5, 2)).astype(np.float32)
         for x, y in zip(a.step(act)[:3], b.step(act)[:3], strict=True):
             np.testing.assert_array_equal(x, y)
-    np.testing.assert_array_equal(
-        a.opponents["pursuer_0"].field._S, b.opponents["pursuer_0"].field._S
-    )
+    ws = a.copies.core.workspace  # every copy's field, sampled on a grid of points
+    xy = np.stack(np.meshgrid(np.linspace(0.5, ws.width - 0.5, 9), [1.0, ws.height / 2]), -1)
+    points = np.broadcast_to(xy.reshape(1, -1, 2), (5, xy.size // 2, 2))
+    for x, y in zip(
+        a.opponents["pursuer_0"].field.sample_copies(points),
+        b.opponents["pursuer_0"].field.sample_copies(points),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(x, y)
 
 
 @pytest.mark.parametrize(
