@@ -7,7 +7,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["at_most", "finite", "non_negative", "positive", "positive_int"]
+__all__ = ["MAX_CELLS", "at_most", "finite", "non_negative", "positive", "positive_int"]
+
+#: Largest grid a Workspace accepts (about 4 million cells, 2048 x 2048). A larger
+#: request fails at once instead of exhausting memory in the field solvers.
+MAX_CELLS = 2048 * 2048
 
 
 def at_most(name: str, value: float, bound: float, why: str) -> float:

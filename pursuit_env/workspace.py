@@ -15,7 +15,6 @@ Axes: ``occupancy[iy, ix]``, row = y and column = x, origin at the bottom-left. 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -24,8 +23,10 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from ._validate import finite, positive
+from ._validate import MAX_CELLS, finite, positive
 from .kernels import all_free, clip_moves, components_of
+from .loaders import ascii_rows, check_grid_shape, grey_levels
+from .shapes import Circle, Polygon, Rectangle, Shape
 
 __all__ = [
     "Circle",
@@ -36,80 +37,9 @@ __all__ = [
     "Workspace",
 ]
 
-#: Largest grid a Workspace accepts (about 4 million cells, 2048 x 2048). A larger
-#: request fails at once instead of exhausting memory in the field solvers.
-MAX_CELLS = 2048 * 2048
-
 # Clipped motion stops this fraction of a cell short of a blocked face, so that a
 # clipped point is never on the face itself (where floor() would put it inside).
 WALL_MARGIN = 1e-6
-
-# Pillow modes of 8 bits per channel that convert("L") turns into grey (ITU-R 601-2 luma
-# for colour; alpha dropped), and the 16-bit grey modes read as they are.
-_EIGHT_BIT_MODES = frozenset({"1", "L", "LA", "P", "PA", "RGB", "RGBA", "RGBX", "CMYK", "YCbCr"})
-_SIXTEEN_BIT_MODES = frozenset({"I;16", "I;16L", "I;16B", "I;16N"})
-
-
-def _grey_levels(im: Any) -> np.ndarray:
-    """Grey level of every pixel of a Pillow image as a fraction of white, ``(h, w)`` float.
-
-    Each depth is scaled by its own white: 8-bit levels by 255, 16-bit grey by 65535 (mode
-    ``"I;16"``; older Pillow versions open 16-bit grey PNGs as mode ``"I"``, which is taken
-    as 16-bit for PNG files only). 1-, 2- and 4-bit grey and palette pictures come from
-    Pillow as 8-bit. Pillow reads 16-bit colour PNGs at 8 bits per channel (the high byte).
-    Colour becomes grey by Pillow's ``convert("L")`` (ITU-R 601-2 luma); alpha is ignored.
-
-    Raises
-    ------
-    ValueError
-        For modes without a defined white level (32-bit integer ``"I"`` outside PNG, float
-        ``"F"``) or that Pillow cannot turn into grey, naming the mode.
-    """
-    mode = im.mode
-    if mode in _SIXTEEN_BIT_MODES or (mode == "I" and im.format == "PNG"):
-        return np.asarray(im, dtype=float) / 65535.0
-    if mode in _EIGHT_BIT_MODES:
-        return np.asarray(im.convert("L"), dtype=float) / 255.0
-    raise ValueError(
-        f"picture pixels of mode {mode!r} have no defined white level to threshold against; "
-        f"allowed: 1-, 8- or 16-bit greyscale, palette, RGB or RGBA pictures (Pillow modes "
-        f"{sorted(_EIGHT_BIT_MODES | _SIXTEEN_BIT_MODES)}); save the map as an 8- or 16-bit "
-        f"picture"
-    )
-
-
-def _check_grid_shape(shape: tuple[int, ...], what: str, unit: str) -> None:
-    """Refuse a map given cell by cell whose grid is empty, too small or too large.
-
-    Such a map's grid is fixed by its data (``unit`` is one cell), so unlike a
-    :class:`Workspace` given in metres, ``cell_size`` cannot change it: the hint says so.
-
-    Parameters
-    ----------
-    shape : tuple of int
-        ``(ny, nx)`` of the data.
-    what : str
-        What the data is, for the message ("blocked array", "ASCII map", "picture").
-    unit : str
-        What one cell of the data is ("each element", "each character", "each pixel").
-    """
-    ny, nx = shape
-    if ny == 0 or nx == 0:
-        raise ValueError(
-            f"{what} is empty (shape {tuple(shape)}); a map needs at least 3 x 3 cells"
-        )
-    if ny < 3 or nx < 3:
-        raise ValueError(
-            f"{what} of {ny} x {nx} cells is too small: a map needs at least 3 x 3 cells "
-            f"(the outer ring is wall); {unit} is one cell whatever the cell_size, so give "
-            f"a larger {what}"
-        )
-    if ny * nx > MAX_CELLS:
-        raise ValueError(
-            f"{what} of {ny} x {nx} = {ny * nx:,} cells exceeds the limit of {MAX_CELLS:,} "
-            f"cells; {unit} is one cell whatever the cell_size, so downsample or crop the "
-            f"{what} to at most {MAX_CELLS:,} cells (e.g. 2048 x 2048)"
-        )
 
 
 def _convex_hull(points: np.ndarray) -> np.ndarray:
@@ -135,123 +65,6 @@ def _convex_hull(points: np.ndarray) -> np.ndarray:
 
     lower, upper = chain(pts), chain(pts[::-1])
     return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
-
-
-# --------------------------------------------------------------------------- shapes
-
-
-@dataclass(frozen=True)
-class Rectangle:
-    """Axis-aligned rectangle ``[x0, x1] x [y0, y1]`` in metres."""
-
-    x0: float
-    y0: float
-    x1: float
-    y1: float
-
-    def __post_init__(self) -> None:
-        vals = (self.x0, self.y0, self.x1, self.y1)
-        if not all(math.isfinite(v) for v in vals):
-            raise ValueError(f"Rectangle corners must be finite, got {vals}")
-        if not (self.x1 > self.x0 and self.y1 > self.y0):
-            raise ValueError(f"Rectangle needs x1 > x0 and y1 > y0, got {vals}")
-
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """Points strictly inside the rectangle (shape ``(N,)`` bool)."""
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        return (p[:, 0] > self.x0) & (p[:, 0] < self.x1) & (p[:, 1] > self.y0) & (p[:, 1] < self.y1)
-
-    def cell_mask(self, xe: np.ndarray, ye: np.ndarray) -> np.ndarray:
-        """Cells whose open square meets the open rectangle (grid edges ``xe``, ``ye``)."""
-        cx = (xe[1:] > self.x0) & (xe[:-1] < self.x1)
-        cy = (ye[1:] > self.y0) & (ye[:-1] < self.y1)
-        return cy[:, None] & cx[None, :]
-
-
-@dataclass(frozen=True)
-class Circle:
-    """Disc of radius ``r`` centred at ``(cx, cy)`` in metres."""
-
-    cx: float
-    cy: float
-    r: float
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.cx) and math.isfinite(self.cy)):
-            raise ValueError(f"Circle centre must be finite, got {(self.cx, self.cy)}")
-        positive("Circle radius", self.r)
-
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """Points strictly inside the disc (shape ``(N,)`` bool)."""
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        return (p[:, 0] - self.cx) ** 2 + (p[:, 1] - self.cy) ** 2 < self.r**2
-
-    def cell_mask(self, xe: np.ndarray, ye: np.ndarray) -> np.ndarray:
-        """Cells whose square comes nearer than ``r`` to the centre."""
-        # Distance from the centre to each cell square, per axis.
-        dx = np.maximum(np.maximum(xe[:-1] - self.cx, self.cx - xe[1:]), 0.0)
-        dy = np.maximum(np.maximum(ye[:-1] - self.cy, self.cy - ye[1:]), 0.0)
-        return dy[:, None] ** 2 + dx[None, :] ** 2 < self.r**2
-
-
-@dataclass(frozen=True)
-class Polygon:
-    """Simple polygon given by its vertices ``((x, y), ...)`` in metres (either winding)."""
-
-    vertices: tuple[tuple[float, float], ...]
-
-    def __post_init__(self) -> None:
-        v = np.asarray(self.vertices, dtype=float)
-        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
-            raise ValueError(f"Polygon needs at least 3 (x, y) vertices, got shape {v.shape}")
-        if not np.all(np.isfinite(v)):
-            raise ValueError("Polygon vertices must be finite")
-        object.__setattr__(self, "vertices", tuple(map(tuple, v.tolist())))
-
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """Points inside the polygon by the even-odd rule (shape ``(N,)`` bool)."""
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        v = np.asarray(self.vertices)
-        x, y = p[:, 0:1], p[:, 1:2]
-        x0, y0 = v[:, 0][None, :], v[:, 1][None, :]
-        x1, y1 = np.roll(v[:, 0], -1)[None, :], np.roll(v[:, 1], -1)[None, :]
-        straddle = (y0 > y) != (y1 > y)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
-        return np.count_nonzero(straddle & (x < xc), axis=1) % 2 == 1
-
-    def cell_mask(self, xe: np.ndarray, ye: np.ndarray) -> np.ndarray:
-        """Cells that contain part of the polygon: centre inside, or an edge crossing."""
-        h_x, h_y = xe[1] - xe[0], ye[1] - ye[0]
-        xc, yc = 0.5 * (xe[:-1] + xe[1:]), 0.5 * (ye[:-1] + ye[1:])
-        gx, gy = np.meshgrid(xc, yc)
-        mask = self.contains(np.column_stack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
-        v = np.asarray(self.vertices)
-        for a, b in zip(v, np.roll(v, -1, axis=0), strict=True):
-            # Cells met by the segment a-b: Liang-Barsky against every candidate cell.
-            ix0 = max(int(np.floor(min(a[0], b[0]) / h_x)) - 1, 0)
-            ix1 = min(int(np.floor(max(a[0], b[0]) / h_x)) + 2, len(xc))
-            iy0 = max(int(np.floor(min(a[1], b[1]) / h_y)) - 1, 0)
-            iy1 = min(int(np.floor(max(a[1], b[1]) / h_y)) + 2, len(yc))
-            if ix0 >= ix1 or iy0 >= iy1:
-                continue
-            lo_x, hi_x = xe[ix0:ix1][None, :], xe[ix0 + 1 : ix1 + 1][None, :]
-            lo_y, hi_y = ye[iy0:iy1][:, None], ye[iy0 + 1 : iy1 + 1][:, None]
-            t0 = np.zeros((iy1 - iy0, ix1 - ix0))
-            t1 = np.ones_like(t0)
-            for d, lo, hi, s in ((b[0] - a[0], lo_x, hi_x, a[0]), (b[1] - a[1], lo_y, hi_y, a[1])):
-                if d == 0.0:
-                    inside = (s > lo) & (s < hi)
-                    t1 = np.where(inside, t1, -1.0)
-                else:
-                    ta, tb = (lo - s) / d, (hi - s) / d
-                    t0 = np.maximum(t0, np.minimum(ta, tb))
-                    t1 = np.minimum(t1, np.maximum(ta, tb))
-            mask[iy0:iy1, ix0:ix1] |= t0 < t1
-        return mask
-
-
-Shape = Rectangle | Circle | Polygon
 
 
 # ------------------------------------------------------------------------ workspace
@@ -350,7 +163,7 @@ class Workspace:
         arr = np.asarray(blocked)
         if arr.ndim != 2:
             raise ValueError(f"blocked array must be 2-D, got shape {arr.shape}")
-        _check_grid_shape(arr.shape, "blocked array", "each element")
+        check_grid_shape(arr.shape, "blocked array", "each element")
         if arr.dtype != bool and not np.isin(arr, (0, 1)).all():
             raise ValueError("blocked array must be bool or hold only 0 and 1")
         ny, nx = arr.shape
@@ -374,43 +187,7 @@ class Workspace:
             or ``.``, rows differ in length (each naming the line), or the map is smaller
             than 3 x 3 or larger than :data:`MAX_CELLS` characters.
         """
-        text = text[1:] if text.startswith("\ufeff") else text
-        lines = text.splitlines()
-        filled = [k for k, ln in enumerate(lines) if ln.strip()]
-        if not filled:
-            raise ValueError("ASCII map is empty")
-        first, last = filled[0], filled[-1]
-        for k in range(first, last + 1):
-            if not lines[k].strip():
-                raise ValueError(
-                    f"ASCII map line {k + 1} is blank, between rows of the map; rows must "
-                    f"be consecutive (blank lines are allowed only before the first row and "
-                    f"after the last)"
-                )
-        rows = [ln.strip() for ln in lines[first : last + 1]]
-        bad = set("".join(rows)) - {"#", "."}
-        if bad:
-            k, col = next(
-                (k, lines[k].index(c) + 1)
-                for k in range(first, last + 1)
-                for c in lines[k].strip()
-                if c in bad
-            )
-            raise ValueError(
-                f"ASCII map may hold only '#' and '.' ('#' blocked, '.' free), found "
-                f"{sorted(bad)} (first at line {k + 1}, column {col})"
-            )
-        widths = {len(ln) for ln in rows}
-        if len(widths) != 1:
-            k = next(k for k, ln in enumerate(rows) if len(ln) != len(rows[0]))
-            raise ValueError(
-                f"ASCII map rows differ in length: {sorted(widths)} (line {first + 1} has "
-                f"{len(rows[0])} characters, line {first + k + 1} has {len(rows[k])})"
-            )
-        _check_grid_shape((len(rows), len(rows[0])), "ASCII map", "each character")
-        codes = np.frombuffer("".join(rows).encode("ascii"), dtype=np.uint8)
-        grid = (codes == ord("#")).reshape(len(rows), len(rows[0]))
-        return cls.from_array(grid[::-1], cell_size, name)
+        return cls.from_array(ascii_rows(text)[::-1], cell_size, name)
 
     @classmethod
     def from_image(
@@ -457,8 +234,8 @@ class Workspace:
             ) from exc
         with Image.open(path) as im:
             width, height = im.size
-            _check_grid_shape((height, width), "picture", "each pixel")
-            grey = _grey_levels(im)
+            check_grid_shape((height, width), "picture", "each pixel")
+            grey = grey_levels(im)
         return cls.from_array(grey[::-1] < t, cell_size, name or str(path))
 
     # ---------------------------------------------------------------- geometry

@@ -1163,7 +1163,7 @@ def test_grey_levels_of_a_16_bit_png_opened_as_mode_i():
     """Older Pillow versions open 16-bit grey PNGs as mode "I" (0-65535): scaled as 16-bit."""
     from PIL import Image
 
-    from pursuit_env.workspace import _grey_levels
+    from pursuit_env.loaders import grey_levels as _grey_levels
 
     im = Image.fromarray(DEPTH_LEVELS.astype(np.int32) * 257).convert("I")
     assert im.mode == "I"
