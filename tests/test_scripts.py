@@ -183,7 +183,6 @@ def test_demo_refuses_a_bad_argument_in_one_line_before_playing(tmp_path, capsys
 
 
 def test_benchmark_tables_do_not_depend_on_the_number_of_processes(tmp_path):
-    bench = load_script("benchmark")
     args = [
         "--pursuers",
         "HarmonicPursuer",
@@ -198,8 +197,12 @@ def test_benchmark_tables_do_not_depend_on_the_number_of_processes(tmp_path):
         "60",
         "--no-plot",
     ]
-    assert bench.main([*args, "--processes", "1", "--out-dir", str(tmp_path / "a")]) == 0
-    assert bench.main([*args, "--processes", "2", "--out-dir", str(tmp_path / "b")]) == 0
+    assert (
+        run_script("benchmark", [*args, "--processes", "1", "--out-dir", str(tmp_path / "a")]) == 0
+    )
+    assert (
+        run_script("benchmark", [*args, "--processes", "2", "--out-dir", str(tmp_path / "b")]) == 0
+    )
     a = (tmp_path / "a" / "summary.md").read_text()
     assert a == (tmp_path / "b" / "summary.md").read_text()
     assert (tmp_path / "a" / "episodes.csv").read_text() == (
@@ -209,14 +212,15 @@ def test_benchmark_tables_do_not_depend_on_the_number_of_processes(tmp_path):
 
 
 def test_benchmark_spec_parsing():
-    bench = load_script("benchmark")
-    assert bench.parse_spec("LinearTarget:speed=0.4,heading=2") == (
+    import agents
+
+    assert agents.parse_spec("LinearTarget:speed=0.4,heading=2") == (
         "LinearTarget",
         {"speed": 0.4, "heading": 2},
     )
-    assert bench.parse_spec("WavePursuer:ode=paper") == ("WavePursuer", {"ode": "paper"})
+    assert agents.parse_spec("WavePursuer:ode=paper") == ("WavePursuer", {"ode": "paper"})
     with pytest.raises(ValueError, match="key=value"):
-        bench.parse_spec("WavePursuer:paper")
+        agents.parse_spec("WavePursuer:paper")
 
 
 def test_demo_plays_the_shipped_learned_evader(tmp_path, capsys):

@@ -1,15 +1,12 @@
-"""scripts/benchmark.py: arguments checked before the first episode, nothing lost, --resume.
-
-Issue 15, items 4 (metadata.json is standard JSON), 6 (repeated values are refused, not
-merged), 7 (validation first; episodes.csv appended as episodes finish; --resume) and 10
-(one-line errors); issue 18 (no hang with a large learned policy and a process pool).
+"""scripts/benchmark.py end to end: arguments checked before the first episode, nothing
+lost, --resume, metadata.json as standard JSON, no hang with a large learned policy in a
+process pool. (The matrix's parts, agents.benchmark: tests/agents/test_benchmark.py.)
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -18,9 +15,9 @@ import time
 from pathlib import Path
 
 import pytest
-from test_scripts import ROOT, load_script
+from test_scripts import ROOT, run_script
 
-bench = load_script("benchmark")
+import agents.benchmark
 
 #: A small, fast matrix: 2 pursuers x 1 evader x 1 map x 1 ratio x 3 seeds.
 SMALL = [
@@ -44,11 +41,14 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def bench(argv: list[str]) -> int:
+    """``python scripts/benchmark.py *argv`` (in this process); its exit status."""
+    return run_script("benchmark", argv)
+
+
 def refused(argv: list[str], capsys) -> str:
     """Run the benchmark on ``argv``; it must exit with status 2 and one line of error."""
-    with pytest.raises(SystemExit) as e:
-        bench.main(argv)
-    assert e.value.code == 2
+    assert bench(argv) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
@@ -63,7 +63,7 @@ def no_episodes(monkeypatch):
     def play(*args, **kwargs):
         raise AssertionError("an episode was played before the arguments were checked")
 
-    monkeypatch.setattr(bench, "play", play)
+    monkeypatch.setattr(agents.benchmark, "play", play)
 
 
 @pytest.mark.parametrize(
@@ -130,14 +130,6 @@ def test_repeated_values_are_refused_not_merged(
     assert f"argument {option}: " in last and "give each once" in last
 
 
-def test_distinct_values_are_not_duplicates():
-    ident = bench.spec_identity
-    assert ident("LinearTarget:speed=1", ".") == ident("LinearTarget:speed=1.0", ".")
-    assert ident("LinearTarget:speed=1", ".") != ident("LinearTarget:speed=true", ".")
-    assert ident("WavePursuer:ode=paper", ".") != ident("WavePursuer:ode=lead", ".")
-    assert ident("WavePursuer", ".") != ident("HarmonicPursuer", ".")
-
-
 def test_an_out_dir_under_a_file_is_refused_before_any_episode(tmp_path, capsys, no_episodes):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
@@ -148,7 +140,7 @@ def test_an_out_dir_under_a_file_is_refused_before_any_episode(tmp_path, capsys,
 def test_a_late_error_keeps_the_finished_episodes_and_resume_completes(
     tmp_path, capsys, monkeypatch
 ):
-    real = bench.play
+    real = agents.benchmark.play
 
     def flaky(job, root=None):
         if job.pursuer == "PurePursuit" and job.seed == 2:
@@ -157,9 +149,9 @@ def test_a_late_error_keeps_the_finished_episodes_and_resume_completes(
 
     out = tmp_path / "run"
     args = [*SMALL, "--processes", "1", "--out-dir", str(out)]
-    assert bench.main([*args, "--seeds", "1"]) == 0  # an earlier, finished run there
-    monkeypatch.setattr(bench, "play", flaky)
-    assert bench.main(args) == 1
+    assert bench([*args, "--seeds", "1"]) == 0  # an earlier, finished run there
+    monkeypatch.setattr(agents.benchmark, "play", flaky)
+    assert bench(args) == 1
     err = capsys.readouterr().err
     assert "RuntimeError: boom" in err and "--resume" in err.strip().splitlines()[-1]
     kept = rows(out / "episodes.csv")  # written as they finished, not at the end
@@ -167,11 +159,11 @@ def test_a_late_error_keeps_the_finished_episodes_and_resume_completes(
     assert not (out / "summary.md").exists()  # the earlier run's table is gone
     assert strict_json(out / "metadata.json")["runs"][-1]["status"] == "failed"
 
-    monkeypatch.setattr(bench, "play", real)
+    monkeypatch.setattr(agents.benchmark, "play", real)
     last = refused(args, capsys)  # without --resume, the unfinished run is not replaced
     assert "holds 2 episode(s) of an unfinished run (failed); pass --resume" in last
-    assert bench.main([*args, "--resume"]) == 0
-    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(tmp_path / "ref")]) == 0
+    assert bench([*args, "--resume"]) == 0
+    assert bench([*SMALL, "--processes", "1", "--out-dir", str(tmp_path / "ref")]) == 0
     for name in TABLES:
         assert (out / name).read_bytes() == (tmp_path / "ref" / name).read_bytes(), name
     runs = strict_json(out / "metadata.json")["runs"]
@@ -183,7 +175,7 @@ def test_a_late_error_keeps_the_finished_episodes_and_resume_completes(
 
 def test_resume_after_a_truncated_csv_gives_the_tables_of_an_uninterrupted_run(tmp_path, capsys):
     full, cut = tmp_path / "full", tmp_path / "cut"
-    assert bench.main([*SMALL, "--processes", "2", "--out-dir", str(full)]) == 0
+    assert bench([*SMALL, "--processes", "2", "--out-dir", str(full)]) == 0
     shutil.copytree(full, cut)
     lines = (cut / "episodes.csv").read_text().splitlines(keepends=True)
     assert len(lines) == 7
@@ -192,7 +184,7 @@ def test_resume_after_a_truncated_csv_gives_the_tables_of_an_uninterrupted_run(t
     (cut / "summary.csv").unlink()
     (cut / "summary.md").unlink()
     capsys.readouterr()
-    assert bench.main([*SMALL, "--processes", "2", "--out-dir", str(cut), "--resume"]) == 0
+    assert bench([*SMALL, "--processes", "2", "--out-dir", str(cut), "--resume"]) == 0
     assert "(2 kept from" in capsys.readouterr().out
     for name in TABLES:
         assert (cut / name).read_bytes() == (full / name).read_bytes(), name
@@ -203,14 +195,14 @@ def test_resume_after_a_truncated_csv_gives_the_tables_of_an_uninterrupted_run(t
         ("complete", 2, 4),
     ]
     # Resuming a complete run plays nothing and writes the same tables.
-    assert bench.main([*SMALL, "--processes", "2", "--out-dir", str(cut), "--resume"]) == 0
+    assert bench([*SMALL, "--processes", "2", "--out-dir", str(cut), "--resume"]) == 0
     for name in TABLES:
         assert (cut / name).read_bytes() == (full / name).read_bytes(), name
 
 
 def test_resume_refuses_episodes_it_cannot_vouch_for(tmp_path, capsys):
     out = tmp_path / "run"
-    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(out)]) == 0
+    assert bench([*SMALL, "--processes", "1", "--out-dir", str(out)]) == 0
     capsys.readouterr()
     args = [*SMALL, "--processes", "1", "--out-dir", str(out), "--resume"]
     last = refused([*args, "--max-cycles", "41"], capsys)  # another episode length
@@ -224,8 +216,8 @@ def test_resume_refuses_episodes_it_cannot_vouch_for(tmp_path, capsys):
     assert "does not say how the episodes" in last
     # More seeds is fine: the new ones are played, the rest kept.
     fresh = tmp_path / "fresh"
-    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(fresh), "--resume"]) == 0
-    assert bench.main([*args[:-1], "--out-dir", str(fresh), "--resume", "--seeds", "4"]) == 0
+    assert bench([*SMALL, "--processes", "1", "--out-dir", str(fresh), "--resume"]) == 0
+    assert bench([*args[:-1], "--out-dir", str(fresh), "--resume", "--seeds", "4"]) == 0
     assert len(rows(fresh / "episodes.csv")) == 8
 
 
@@ -270,7 +262,7 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
 
 def test_metadata_is_standard_json(tmp_path):
     out = tmp_path / "run"
-    assert bench.main([*SMALL, "--processes", "1", "--out-dir", str(out)]) == 0
+    assert bench([*SMALL, "--processes", "1", "--out-dir", str(out)]) == 0
     meta = strict_json(out / "metadata.json")
     assert meta["episode_settings"] == {
         "max_cycles": 40,
@@ -318,25 +310,3 @@ def test_a_large_learned_policy_does_not_hang_the_process_pool(tmp_path):
             pytest.fail(f"the benchmark with {n} process(es) hung")
     for name in TABLES:
         assert (tmp_path / "2" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
-
-
-def test_an_episode_failing_in_a_worker_stops_the_pool_and_keeps_the_rest():
-    good = [bench.Job("PurePursuit", "RandomEvader", "open", 1.0, s, 20, True) for s in range(6)]
-    bad = bench.Job("PurePursuit", "RandomEvader", "no-such-map", 1.0, 0, 20, True)
-    got = []
-    failures = bench.run_local([good[0], bad, *good[1:]], 2, os.getcwd(), got.append)
-    assert [(job, type(e)) for job, e in failures] == [(bad, ValueError)]
-    assert "unknown map 'no-such-map'" in str(failures[0][1])
-    seeds = [r.seed for r in got]
-    assert len(set(seeds)) == len(seeds) and set(seeds) <= set(range(6))
-
-
-def test_workers_import_the_script_loaded_by_path():
-    """The tests load the script from its path; fresh worker interpreters still find it,
-    and sys.path is as it was afterwards."""
-    before = list(sys.path)
-    job = bench.Job("PurePursuit", "RandomEvader", "open", 1.0, 0, 20, True)
-    got = []
-    assert bench.run_local([job, job], 2, os.getcwd(), got.append) == []
-    assert repr(got) == repr([bench.play(job)] * 2)  # repr: capture_time is NaN
-    assert sys.path == before
