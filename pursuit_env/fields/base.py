@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -32,6 +33,23 @@ class FieldSample:
     time_derivative_gradient: np.ndarray
 
 
+class Sampling(NamedTuple):
+    """What sampling a field at points reads of its map and boundary (fixed per field).
+
+    The kernels unpack it by position: they take it as a NamedTuple or as the plain tuple
+    of its fields, which is what a field holds (numba types a plain tuple in C, a
+    NamedTuple in Python at 1-2 us a call)."""
+
+    #: Cell size in metres.
+    h: float
+    ny: int
+    nx: int
+    #: ``occupancy`` of the workspace, flat (row-major).
+    occupancy: np.ndarray
+    #: Ghosts behind a wall mirror the cell (BVP-2); else they are 0 (BVP-1).
+    neumann: bool
+
+
 # The bilinear corners (dy, dx) and, per corner, the 5-point stencil: self, east, west,
 # north, south.
 _CORNERS = ((0, 0), (0, 1), (1, 0), (1, 1))
@@ -39,8 +57,9 @@ _STENCIL = ((0, 0), (0, 1), (0, -1), (1, 0), (-1, 0))
 
 
 @numba.njit(cache=True, nogil=True)
-def _stencil(p, h, ny, nx):
+def _stencil(p, sampling):
     """Cells read by :meth:`PotentialField._sample` ``(m, 20)`` and the bilinear weights."""
+    h, ny, nx, _, _ = sampling
     m = p.shape[0]
     flat = np.empty((m, 20), dtype=np.intp)
     wgt = np.empty((m, 4))
@@ -68,22 +87,23 @@ _NO_POINT = np.zeros((0, 2))
 
 
 @numba.njit(cache=True, nogil=True)
-def _probe_combine(now, before, flat, occupancy, wgt, h, neumann, last_dt, C):
+def _probe_combine(now, before, flat, wgt, sampling, last_dt, C):
     """:meth:`PotentialField.probe` from the stencil values now and before the last step:
     ``V``, ``grad V``, and the differences over ``last_dt`` (zeros when it is 0)."""
-    u, gu = _combine(now, flat, occupancy, wgt, h, neumann)
+    u, gu = _combine(now, flat, wgt, sampling)
     if last_dt == 0.0:
         du, dgu = np.zeros_like(u), np.zeros_like(gu)
     else:
-        u0, gu0 = _combine(before, flat, occupancy, wgt, h, neumann)
+        u0, gu0 = _combine(before, flat, wgt, sampling)
         du, dgu = (u - u0) / last_dt, (gu - gu0) / last_dt
     return C - u, -gu, -du, -dgu
 
 
 @numba.njit(cache=True, nogil=True)
-def _combine(vals, flat, occupancy, wgt, h, neumann):
+def _combine(vals, flat, wgt, sampling):
     """``U`` and ``grad U`` from the stencil values (ghosts: 0 behind a Dirichlet wall, a
     mirror behind a Neumann wall); corners in blocked cells are left out."""
+    h, _, _, occupancy, neumann = sampling
     m = vals.shape[0]
     u = np.zeros(m)
     grad = np.zeros((m, 2))
@@ -157,6 +177,12 @@ class PotentialField(ABC):
         self._targets: np.ndarray | None = None
         self._start: np.ndarray | None = None
         self._last_dt = 0.0
+        self._sampling = tuple(  # a Sampling, as its plain tuple
+            Sampling(
+                workspace.cell_size, *workspace.shape, workspace.occupancy.ravel(),
+                self.boundary == "neumann",
+            )
+        )  # fmt: skip
 
     # ---------------------------------------------------------------- lifecycle
 
@@ -272,13 +298,10 @@ class PotentialField(ABC):
         central-difference gradients (ghost cells: 0 behind a Dirichlet wall, a mirror
         behind a Neumann wall). Corners in blocked cells are left out of the interpolation.
         """
-        ws = self.workspace
         p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
-        flat, wgt = _stencil(p, ws.cell_size, *ws.shape)
+        flat, wgt = _stencil(p, self._sampling)
         vals = self._u_at(flat.ravel(), previous).reshape(flat.shape)
-        return _combine(
-            vals, flat, ws.occupancy.ravel(), wgt, ws.cell_size, self.boundary == "neumann"
-        )
+        return _combine(vals, flat, wgt, self._sampling)
 
     def value(self, points: np.ndarray) -> np.ndarray:
         """``V`` at continuous points ``(..., 2)`` (bilinear over free cell centres)."""
@@ -314,17 +337,13 @@ class PotentialField(ABC):
         With ``time_derivative=False`` only the present is sampled and the last two are
         zeros (for controllers that read ``V`` and ``grad V`` alone).
         """
-        ws = self.workspace
         p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
-        flat, wgt = _stencil(p, ws.cell_size, *ws.shape)  # the same cells at both times
+        flat, wgt = _stencil(p, self._sampling)  # the same cells at both times
         cells = flat.ravel()
         now = self._u_at(cells).reshape(flat.shape)
         last_dt = self._last_dt if time_derivative else 0.0
         before = now if last_dt == 0.0 else self._u_at(cells, True).reshape(flat.shape)
-        parts = _probe_combine(
-            now, before, flat, ws.occupancy.ravel(), wgt, ws.cell_size,
-            self.boundary == "neumann", last_dt, self.C,
-        )  # fmt: skip
+        parts = _probe_combine(now, before, flat, wgt, self._sampling, last_dt, self.C)
         return FieldSample(*parts)
 
     def reachable(self, points: np.ndarray) -> np.ndarray:

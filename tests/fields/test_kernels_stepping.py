@@ -7,11 +7,14 @@ import pytest
 from dense import minus_laplacian, unknown_cells
 
 from pursuit_env.fields.harmonic import KAPPA, build_operator
-from pursuit_env.fields.stepping import (
-    _stencil_terms,
+from pursuit_env.fields.substeps import (
+    DiscSink,
+    DiscSinks,
+    SubstepPlan,
     batch_substeps,
     explicit_substeps,
     gather_levels,
+    stencil_of,
 )
 from pursuit_env.workspace import Workspace
 
@@ -73,12 +76,12 @@ def coefficients(kind: str):
 
 
 def run(U, U_old, unknown, deg, nx, n, abc, disc, w, C, uniform=True, spare=None):
-    a, b, c = abc
-    off, d = _stencil_terms(unknown, deg)
+    stencil = stencil_of(unknown, deg)
+    assert stencil.nx == nx
     if not uniform:
-        d = np.ascontiguousarray(deg.ravel())
+        stencil = stencil._replace(pass_degree=stencil.degree)
     spare = np.zeros(0) if spare is None else spare
-    return explicit_substeps(U, U_old, spare, off, deg.ravel(), d, nx, n, a, b, c, disc, w, C)
+    return explicit_substeps(U, U_old, spare, stencil, SubstepPlan(n, *abc), DiscSink(disc, w, C))
 
 
 @pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
@@ -156,7 +159,8 @@ def test_full_weight_disc_cells_are_held_at_C():
 def test_stencil_terms_uniform_degree_only_with_dirichlet_walls():
     for boundary, uniform in (("dirichlet", True), ("neumann", False)):
         ws, unknown, deg, *_ = setup(boundary)
-        off, d = _stencil_terms(unknown, deg)
+        stencil = stencil_of(unknown, deg)
+        off, d = stencil.off, stencil.pass_degree
         assert isinstance(d, float) == uniform
         nx = ws.shape[1]
         u = np.pad(unknown, 1)  # off the unknowns, next to one: the cells a pass can touch
@@ -198,7 +202,7 @@ def test_batch_rotates_three_grids_and_keeps_the_level_before_the_step(n):
     """Two env steps of a batch of three copies (one idle) against explicit_substeps."""
     ws, unknown, deg, _, flat, U, U_old, disc, w, _ = setup("dirichlet", seed=6)
     nx, (a, b, c) = ws.shape[1], coefficients("wave")
-    off, d = _stencil_terms(unknown, deg)
+    stencil = stencil_of(unknown, deg)
     S = np.zeros((3, 3, U.size))
     S[:, 0], S[:, 1] = U, U_old
     roles = np.tile(np.arange(3), (3, 1))
@@ -209,7 +213,8 @@ def test_batch_rotates_three_grids_and_keeps_the_level_before_the_step(n):
     for _ in range(2):
         before = ref_u.copy()
         ref_u, ref_old = run(ref_u, ref_old, unknown, deg, nx, n, (a, b, c), disc, w, 1.2)
-        batch_substeps(S, roles, run_mask, off, deg.ravel(), d, nx, n, a, b, c, ptr, both, wb, 1.2)
+        sinks = DiscSinks(ptr, both, wb, 1.2)
+        batch_substeps(S, roles, run_mask, stencil, SubstepPlan(n, a, b, c), sinks)
         for e in (0, 2):
             assert len(set(roles[e].tolist()[:2])) == 2
             assert S[e, roles[e, 0]].tobytes() == ref_u.tobytes()
@@ -229,10 +234,10 @@ def test_cells_inside_obstacles_stay_exactly_zero():
 
     ws = make_map("cluttered", cell_size=0.5)
     _, _, deg, unknown = build_operator(ws, "dirichlet", None, 0.0)
-    off, d = _stencil_terms(unknown, deg)
+    stencil = stencil_of(unknown, deg)
     nx = ws.shape[1]
     inner = ~unknown.ravel()
-    inner[off] = False
+    inner[stencil.off] = False
     assert inner[nx:-nx].sum() > 50  # the map has cells a reset never touches
     rng = np.random.default_rng(7)
     U, U_old = np.zeros(unknown.size), np.zeros(unknown.size)
@@ -241,7 +246,7 @@ def test_cells_inside_obstacles_stay_exactly_zero():
     a, b, c = coefficients("wave")
     none_i, none_w = np.zeros(0, dtype=np.intp), np.zeros(0)
     u, u_old = explicit_substeps(
-        U, U_old, np.zeros(0), off, deg.ravel(), d, nx, 60, a, b, c, none_i, none_w, 1.0
+        U, U_old, np.zeros(0), stencil, SubstepPlan(60, a, b, c), DiscSink(none_i, none_w, 1.0)
     )
     for level in (u, u_old):
         assert np.abs(level[unknown.ravel()]).max() > 0  # the state is alive

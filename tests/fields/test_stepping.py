@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pursuit_env.fields import DiffusionField, HarmonicField, WaveField
+from pursuit_env.fields.substeps import DiscSinks
 from pursuit_env.maps import make_map
 
 FIELDS = [DiffusionField, WaveField]
@@ -201,11 +202,13 @@ def test_a_step_of_one_copy_equals_the_batched_step():
     for k in range(1, 3):
         f.step(0.05, t[k])
         g._targets = np.asarray(t[k], float).reshape(1, 2)
-        disc, w = g._sink(g._unknown)  # the batch path of the same step
-        g._advance(0.05, np.array([0, disc.size]), disc, w, np.ones(1, dtype=bool))
+        cells, weights = g._sink(g._unknown)  # the batch path of the same step
+        sinks = DiscSinks(np.array([0, cells.size]), cells, weights, g.C)
+        g._advance(0.05, sinks, np.ones(1, dtype=bool))
         g._last_dt = 0.05
         assert np.array_equal(f.u, g.u)
-        assert np.array_equal(f._S, g._S) and np.array_equal(f._roles, g._roles)
+        assert np.array_equal(f._grids, g._grids)
+        assert np.array_equal(f._level_grid, g._level_grid)
 
 
 def test_single_field_methods_act_on_copy_0_of_many():
@@ -216,12 +219,12 @@ def test_single_field_methods_act_on_copy_0_of_many():
     many.make_copies(3)
     for e in range(3):
         many.start_copy(e, t[e][None])
-    others = many._S[1:].copy()
+    others = many._grids[1:].copy()
     for k in (1, 2, 3):
         many.step(0.1, t[k])
         one.step(0.1, t[k])
         np.testing.assert_array_equal(many.u, one.u)
-        np.testing.assert_array_equal(many._S[1:], others)  # the other copies did not move
+        np.testing.assert_array_equal(many._grids[1:], others)  # the other copies did not move
 
 
 def test_step_copies_takes_points_or_point_arrays():
@@ -234,8 +237,8 @@ def test_step_copies_takes_points_or_point_arrays():
         f.start_copy(1, t[1][None])
     a.step_copies(0.1, [t[2], t[1]])  # (2,) points
     b.step_copies(0.1, [t[2][None], t[1][None]])  # (1, 2) arrays
-    np.testing.assert_array_equal(a._S, b._S)
+    np.testing.assert_array_equal(a._grids, b._grids)
     c = WaveField(ws).reset(t[0])
     c.step(0.1, t[2])
-    np.testing.assert_array_equal(a._S[0], c._S[0])  # copy 0 took its one target
-    assert not np.array_equal(a._S[0], b._S[1])
+    np.testing.assert_array_equal(a._grids[0], c._grids[0])  # copy 0 took its one target
+    assert not np.array_equal(a._grids[0], b._grids[1])
