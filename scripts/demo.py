@@ -13,16 +13,31 @@ Run:  python scripts/demo.py [--seed 0] [--out-dir .] [--no-gif] [--evader-speed
 from __future__ import annotations
 
 import argparse
-import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 import agents
 from pursuit_env import pursuit_evasion_v0
+from pursuit_env.cli import ArgsParser, arg, int_at_least, positive_float, positive_int
 from pursuit_env.render import FrameRenderer, plot_potential, save_animation
 from pursuit_env.rollout import Episode, run_episode
+
+
+@dataclass(frozen=True)
+class Args:
+    seed: int = arg(0, help="episode seed (>= 0)", type=int_at_least(0))
+    out_dir: str = arg(".", help="where demo.png and demo.gif go")
+    no_gif: bool = arg(False, help="skip the GIF (faster)")
+    evader_speed: float = arg(1.0, help="m/s (the pursuer runs 1 m/s)", type=positive_float)
+    max_cycles: int = arg(500, help="steps of 0.1 s", type=positive_int)
+    pursuer: str = arg("WavePursuer", help="policy spec, e.g. WavePursuer:ode=paper")
+    evader: str = arg(
+        "HarmonicEvader",
+        help="policy spec, e.g. LearnedPolicy:path=models/evader_ppo.zip (the shipped learned evader)",
+    )
 
 
 def plot(ep: Episode, env, u_final: np.ndarray | None, out: Path) -> None:
@@ -56,33 +71,7 @@ def plot(ep: Episode, env, u_final: np.ndarray | None, out: Path) -> None:
     plt.close(fig)
 
 
-def _int_at_least(low: int):
-    """argparse type: an integer >= ``low``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value is None or value < low:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
-        return value
-
-    return parse
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def make_policies(ap: argparse.ArgumentParser, args: argparse.Namespace, env) -> tuple:
+def make_policies(ap: argparse.ArgumentParser, args: Args, env) -> tuple:
     """The pursuer and evader of ``args``, each checked on ``env`` (``ap.error`` if not)."""
     policies = []
     for option, spec, agent_id in (
@@ -103,25 +92,8 @@ def make_policies(ap: argparse.ArgumentParser, args: argparse.Namespace, env) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="demo.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--seed", type=_int_at_least(0), default=0, help="episode seed (>= 0)")
-    ap.add_argument("--out-dir", default=".", help="where demo.png and demo.gif go")
-    ap.add_argument("--no-gif", action="store_true", help="skip the GIF (faster)")
-    ap.add_argument(
-        "--evader-speed", type=positive_float, default=1.0, help="m/s (the pursuer runs 1 m/s)"
-    )
-    ap.add_argument("--max-cycles", type=_int_at_least(1), default=500, help="steps of 0.1 s")
-    ap.add_argument(
-        "--pursuer", default="WavePursuer", help="policy spec, e.g. WavePursuer:ode=paper"
-    )
-    ap.add_argument(
-        "--evader",
-        default="HarmonicEvader",
-        help="policy spec, e.g. LearnedPolicy:path=models/evader_ppo.zip (the shipped learned evader)",
-    )
-    args = ap.parse_args(argv)
+    ap = ArgsParser(Args, prog="demo.py", description=__doc__)
+    args = ap.parse(argv)
     env = pursuit_evasion_v0.parallel_env(
         map="cluttered", evader_speed=args.evader_speed, max_cycles=args.max_cycles
     )

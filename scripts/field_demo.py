@@ -9,14 +9,21 @@ Run:  python scripts/field_demo.py [--out field_demo.png] [--seed 0]
 
 from __future__ import annotations
 
-import argparse
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
+from pursuit_env.cli import ArgsParser, arg
 from pursuit_env.fields import HarmonicField
 from pursuit_env.maps import make_map
 from pursuit_env.render import plot_potential
+
+
+@dataclass(frozen=True)
+class Args:
+    out: str = arg("field_demo.png", help="PNG to write")
+    seed: int = arg(0, help="seed of the start and target jitter")
 
 
 def descend(field: HarmonicField, start: np.ndarray, speed: float, dt: float, max_steps: int):
@@ -54,12 +61,7 @@ def plot(field: HarmonicField, path: np.ndarray, out: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", default="field_demo.png", help="PNG to write")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the start and target jitter")
-    args = ap.parse_args(argv)
+    args = ArgsParser(Args, prog="field_demo.py", description=__doc__).parse(argv)
     rng = np.random.default_rng(args.seed)
     ws = make_map("corridor")
     target = np.array([42.0, 8.0]) + rng.uniform(-2, 2, 2)

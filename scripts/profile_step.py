@@ -13,13 +13,13 @@ Run:  python scripts/profile_step.py [--steps 3000] [--pursuer SPEC] [--evader S
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import pkgutil
 import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -27,6 +27,15 @@ import numpy as np
 import agents
 import pursuit_env
 from pursuit_env import pursuit_evasion_v0
+from pursuit_env.cli import ArgsParser, arg
+
+
+@dataclass(frozen=True)
+class Args:
+    steps: int = arg(3000, help="timed env steps")
+    warmup: int = arg(300, help="untimed steps first")
+    pursuer: str = arg("WavePursuer", help="policy spec")
+    evader: str = arg("HarmonicEvader", help="policy spec")
 
 
 def time_kernels(totals: dict[str, float]) -> list[tuple[object, str, object]]:
@@ -88,16 +97,8 @@ def play(steps: int, pursuer: str, evader: str, seed: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--steps", type=int, default=3000, help="timed env steps (default 3000)")
-    ap.add_argument("--warmup", type=int, default=300, help="untimed steps first (default 300)")
-    ap.add_argument("--pursuer", default="WavePursuer", help="policy spec (default WavePursuer)")
-    ap.add_argument(
-        "--evader", default="HarmonicEvader", help="policy spec (default HarmonicEvader)"
-    )
-    args = ap.parse_args(argv)
+    ap = ArgsParser(Args, prog="profile_step.py", description=__doc__)
+    args = ap.parse(argv)
     if args.steps < 1 or args.warmup < 0:
         ap.error(f"--steps must be >= 1 and --warmup >= 0, got {args.steps} and {args.warmup}")
     totals: dict[str, float] = defaultdict(float)

@@ -11,16 +11,32 @@ Run:  python scripts/sweep_wave.py [--evaders StraightFlee HarmonicEvader] [--se
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
 import agents as A
 from pursuit_env import pursuit_evasion_v0
+from pursuit_env.cli import ArgsParser, arg
 from pursuit_env.rollout import run_episode
+
+
+@dataclass(frozen=True)
+class Args:
+    evaders: list[str] = arg(["StraightFlee", "HarmonicEvader"], help="evader policy names")
+    odes: list[str] = arg(
+        ["gradient"], help="the wave pursuer's ODE forms", choices=["gradient", "paper", "lead"]
+    )
+    wave_speeds: list[float] = arg([5.0, 10.0, 20.0, 40.0], help="wave speeds a (m/s)")
+    dampings: list[float] = arg([0.5, 2.0, 8.0], help="dampings gamma (1/s)")
+    seeds: int = arg(8, help="seeds 0..N-1 per cell")
+    map: str = arg("cluttered", help="the map preset")
+    max_cycles: int = arg(600, help="steps of 0.1 s")
+    evader_speed: float = arg(1.0, help="m/s (the pursuer runs 1 m/s)")
+    processes: int = arg(2, help="worker processes")
 
 
 def play(job: tuple) -> tuple[float | None, float]:
@@ -34,21 +50,7 @@ def play(job: tuple) -> tuple[float | None, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--evaders", nargs="+", default=["StraightFlee", "HarmonicEvader"])
-    ap.add_argument(
-        "--odes", nargs="+", default=["gradient"], choices=["gradient", "paper", "lead"]
-    )
-    ap.add_argument("--wave-speeds", nargs="+", type=float, default=[5.0, 10.0, 20.0, 40.0])
-    ap.add_argument("--dampings", nargs="+", type=float, default=[0.5, 2.0, 8.0])
-    ap.add_argument("--seeds", type=int, default=8, help="seeds 0..N-1 per cell")
-    ap.add_argument("--map", default="cluttered")
-    ap.add_argument("--max-cycles", type=int, default=600)
-    ap.add_argument("--evader-speed", type=float, default=1.0)
-    ap.add_argument("--processes", type=int, default=2)
-    args = ap.parse_args(argv)
+    args = ArgsParser(Args, prog="sweep_wave.py", description=__doc__).parse(argv)
     cells = list(itertools.product(args.evaders, args.odes, args.wave_speeds, args.dampings))
     jobs = [
         (ode, a, g, e, s, args.map, args.max_cycles, args.evader_speed)

@@ -42,7 +42,7 @@ def load_script(name: str):
 def test_field_demo_reaches_target_and_writes_png(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     out = tmp_path / "demo.png"
-    assert load_script("field_demo").main(["--out", str(out), "--seed", "1"]) == 0
+    assert run_script("field_demo", ["--out", str(out), "--seed", "1"]) == 0
     assert out.stat().st_size > 10_000
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "reached the target" in capsys.readouterr().out
@@ -103,8 +103,7 @@ def test_profile_step_splits_the_step_into_kernels_and_python(capsys):
 
     from pursuit_env.fields import stepping
 
-    mod = load_script("profile_step")
-    assert mod.main(["--steps", "60", "--warmup", "20"]) == 0
+    assert run_script("profile_step", ["--steps", "60", "--warmup", "20"]) == 0
     assert isinstance(stepping.batch_substeps, numba.core.registry.CPUDispatcher)  # restored
     out = capsys.readouterr().out
     total = float(re.search(r": ([\d.]+) us per env step", out).group(1))
@@ -113,8 +112,7 @@ def test_profile_step_splits_the_step_into_kernels_and_python(capsys):
     assert "kernel `batch_substeps`" in rows  # the wave field's substeps were timed
     assert rows["Python and numpy"] > 0
     assert abs(sum(rows.values()) - total) <= 0.02 * total + 1.0  # the parts add up
-    with pytest.raises(SystemExit):
-        mod.main(["--steps", "0"])
+    assert run_script("profile_step", ["--steps", "0"]) == 2
 
 
 def test_readme_quick_start_matches_ci():
@@ -151,7 +149,7 @@ def test_locks_pin_every_package_but_torch():
 
 def test_demo_prints_outcome_and_writes_png_and_gif(tmp_path, capsys):
     pytest.importorskip("matplotlib")
-    assert load_script("demo").main(["--out-dir", str(tmp_path), "--max-cycles", "40"]) == 0
+    assert run_script("demo", ["--out-dir", str(tmp_path), "--max-cycles", "40"]) == 0
     out = capsys.readouterr().out
     assert "result:" in out and ("captured at" in out or "not captured" in out)
     assert (tmp_path / "demo.png").read_bytes()[:4] == b"\x89PNG"
@@ -173,9 +171,7 @@ def test_demo_prints_outcome_and_writes_png_and_gif(tmp_path, capsys):
 )
 def test_demo_refuses_a_bad_argument_in_one_line_before_playing(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
-    with pytest.raises(SystemExit) as e:
-        load_script("demo").main([*argv, "--out-dir", str(out), "--no-gif"])
-    assert e.value.code == 2
+    assert run_script("demo", [*argv, "--out-dir", str(out), "--no-gif"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1].startswith(f"demo.py: error: {message}")
@@ -227,10 +223,7 @@ def test_demo_plays_the_shipped_learned_evader(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
     # 300 steps, as in training: the time-remaining entry is part of the model's layout.
     args = ["--out-dir", str(tmp_path), "--max-cycles", "300", "--no-gif"]
-    assert (
-        load_script("demo").main([*args, "--evader", "LearnedPolicy:path=models/evader_ppo.zip"])
-        == 0
-    )
+    assert run_script("demo", [*args, "--evader", "LearnedPolicy:path=models/evader_ppo.zip"]) == 0
     assert "LearnedPolicy" in capsys.readouterr().out
     assert (tmp_path / "demo.png").exists()
 
