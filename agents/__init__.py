@@ -11,15 +11,10 @@ from __future__ import annotations
 from typing import Any
 
 from .base import Policy, ScriptedPolicy
+from .baselines import PurePursuit, ShortestPathPursuer
 from .evaders import CounterEvader, HarmonicEvader, RandomEvader, StraightFlee
 from .learned import LearnedPolicy
-from .pursuers import (
-    DiffusionPursuer,
-    HarmonicPursuer,
-    PurePursuit,
-    ShortestPathPursuer,
-    WavePursuer,
-)
+from .pursuers import DiffusionPursuer, HarmonicPursuer, WavePursuer
 from .rllib import RLlibPolicy
 from .targets import LinearTarget, SinusoidalTarget, StationaryTarget
 
