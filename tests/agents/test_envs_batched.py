@@ -237,21 +237,6 @@ def test_subclasses_keep_batching_and_equal_separate_envs():
                 np.testing.assert_array_equal(x, y)
 
 
-def test_batch_hook_is_asked_not_the_type():
-    from pursuit_env.batch import BatchedCopies
-
-    sim = BatchedCopies(2, map="open").sim
-    assert A.WavePursuer().batch_player(sim, "pursuer_0") is not None
-    assert A.DiffusionPursuer().batch_player(sim, "pursuer_0") is not None
-    assert A.WavePursuer(boundary="neumann").batch_player(sim, "pursuer_0") is None  # BVP-2
-    assert A.HarmonicPursuer().batch_player(sim, "pursuer_0") is None  # quasi-stationary
-    assert A.PurePursuit().batch_player(sim, "pursuer_0") is None  # no hook
-    with pytest.raises(ValueError, match="plays the pursuer team"):
-        A.WavePursuer().batch_player(sim, "evader_0")
-    with pytest.raises(ValueError, match="plays the pursuer team"):
-        BatchedPursuitEnv(2, learner="pursuer_0", opponents="WavePursuer", map="open")
-
-
 def test_opponents_by_mapping_with_specs_and_instances():
     kw = dict(learner="evader_0", n_evaders=2, n_pursuers=2, max_cycles=20, map="open")
 

@@ -155,3 +155,19 @@ def test_make_policy():
         A.make_policy("Nope")
     with pytest.raises(TypeError):
         A.make_policy(inst, risk_level=0.5)
+
+
+def test_batch_hook_is_asked_not_the_type():
+    from agents.envs import BatchedPursuitVectorEnv
+    from pursuit_env.batch import BatchedCopies
+
+    sim = BatchedCopies(2, map="open").sim
+    assert A.WavePursuer().batch_player(sim, "pursuer_0") is not None
+    assert A.DiffusionPursuer().batch_player(sim, "pursuer_0") is not None
+    assert A.WavePursuer(boundary="neumann").batch_player(sim, "pursuer_0") is None  # BVP-2
+    assert A.HarmonicPursuer().batch_player(sim, "pursuer_0") is None  # quasi-stationary
+    assert A.PurePursuit().batch_player(sim, "pursuer_0") is None  # no hook
+    with pytest.raises(ValueError, match="plays the pursuer team"):
+        A.WavePursuer().batch_player(sim, "evader_0")
+    with pytest.raises(ValueError, match="plays the pursuer team"):
+        BatchedPursuitVectorEnv(2, learner="pursuer_0", opponents="WavePursuer", map="open")
