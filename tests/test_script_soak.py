@@ -1,32 +1,22 @@
-"""The soak run (scripts/soak.py): a fast smoke of its report, its failure detection, and
-a long run marked ``slow`` (excluded from the default run and CI: ``pytest -m slow``)."""
+"""The soak run (scripts/soak.py) end to end: a fast smoke of its report, its failure
+detection, and a long run marked ``slow`` (excluded from the default run and CI:
+``pytest -m slow``). The phases on their own: tests/agents/test_soak.py."""
 
 from __future__ import annotations
 
-import importlib.util
-import math
 import re
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from test_scripts import run_script
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def load_soak():
-    name = "soak"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / "soak.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses look their module up by name
-    spec.loader.exec_module(mod)
-    return mod
+import agents.soak
 
 
-soak = load_soak()
+def soak(argv: list[str]) -> int:
+    """``python scripts/soak.py *argv`` (in this process); its exit status."""
+    return run_script("soak", argv)
+
 
 SMOKE = ["--steps", "3000", "--field-steps", "400", "--windows", "4", "--warmup-windows", "1"]
 
@@ -42,7 +32,7 @@ def table_rows(out: str) -> dict[str, list[str]]:
 
 
 def test_main_smoke_reports_throughput_memory_and_field_bounds(capsys):
-    assert soak.main([*SMOKE, "--quiet"]) == 0
+    assert soak([*SMOKE, "--quiet"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("## Soak: 3,000 env steps on `cluttered` + 400 wave-field steps")
     rows = table_rows(out)
@@ -68,8 +58,7 @@ def test_main_smoke_reports_throughput_memory_and_field_bounds(capsys):
 
 def test_progress_goes_to_stderr_one_line_per_window(capsys):
     assert (
-        soak.main(["--steps", "400", "--modes", "random", "--field-steps", "0", "--windows", "4"])
-        == 0
+        soak(["--steps", "400", "--modes", "random", "--field-steps", "0", "--windows", "4"]) == 0
     )
     captured = capsys.readouterr()
     lines = [ln for ln in captured.err.splitlines() if ln.startswith("[soak random]")]
@@ -80,9 +69,9 @@ def test_progress_goes_to_stderr_one_line_per_window(capsys):
 def test_memory_growth_beyond_the_bound_fails(monkeypatch, capsys):
     """A leak (RSS rising 20 MB per window) is reported and makes the exit status 1."""
     rss = iter(np.arange(100.0, 10_000.0, 20.0))
-    monkeypatch.setattr(soak, "rss_mb", lambda: float(next(rss)))
+    monkeypatch.setattr(agents.soak, "rss_mb", lambda: float(next(rss)))
     args = ["--steps", "400", "--modes", "random", "--field-steps", "0", "--windows", "5"]
-    assert soak.main([*args, "--quiet"]) == 1
+    assert soak([*args, "--quiet"]) == 1
     out = capsys.readouterr().out
     assert "**Result: FAIL**" in out
     assert re.search(r"random: RSS grew 60\.0 MB after warm-up \(bound 50\.0 MB\)", out)
@@ -91,7 +80,7 @@ def test_memory_growth_beyond_the_bound_fails(monkeypatch, capsys):
 def test_nan_in_the_field_fails(monkeypatch, capsys):
     """A field that turns NaN is counted, named and makes the exit status 1."""
 
-    class Poisoned(soak.WaveField):
+    class Poisoned(agents.soak.WaveField):
         @property
         def u(self):
             u = super().u.copy()
@@ -99,31 +88,21 @@ def test_nan_in_the_field_fails(monkeypatch, capsys):
                 u[5, 5] = np.nan
             return u
 
-    monkeypatch.setattr(soak, "WaveField", Poisoned)
-    assert soak.main(["--steps", "0", "--field-steps", "40", "--windows", "4", "--quiet"]) == 1
+    monkeypatch.setattr(agents.soak, "WaveField", Poisoned)
+    assert soak(["--steps", "0", "--field-steps", "40", "--windows", "4", "--quiet"]) == 1
     out = capsys.readouterr().out
     assert "**Result: FAIL**" in out
     assert "field: 30 step(s) with NaN/inf (step 11: NaN/inf in the wave field)" in out
 
 
-def test_growth_after_warmup_uses_the_end_of_the_warmup_as_baseline():
-    r = soak.PhaseResult("x", 100, warmup_windows=2)
-    for i, rss in enumerate([150.0, 180.0, 181.0, 179.0, 185.0]):
-        r.windows.append(soak.Window(i, 20 * (i + 1), 1000.0, rss, 0.0))
-    assert r.growth_after_warmup_mb == pytest.approx(5.0)
-    assert r.throughput_ratio == pytest.approx(1.0)
-    r.warmup_windows = 0
-    assert r.growth_after_warmup_mb == pytest.approx(35.0)
-    assert math.isnan(soak.PhaseResult("y", 0).throughput_ratio)
-
-
-def test_bad_arguments_are_refused():
-    with pytest.raises(SystemExit):
-        soak.main(["--windows", "0"])
-    with pytest.raises(SystemExit):
-        soak.main(["--modes", "lazy"])
-    with pytest.raises(ValueError, match="mode"):
-        soak.env_soak("lazy", 10, window=5)
+def test_bad_arguments_are_refused(capsys):
+    assert soak(["--windows", "0"]) == 2
+    assert soak(["--modes", "lazy"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert (
+        err[-1]
+        == "soak.py: error: argument --modes: invalid choice: 'lazy' (choose from 'scripted', 'random')"
+    )
 
 
 @pytest.mark.slow
@@ -131,7 +110,7 @@ def test_long_soak_stays_bounded(capsys):
     """2 x 10^5 env steps (half scripted, half random) and 10^5 wave-field steps on the
     cluttered map: no NaN/inf, nobody leaves free space, RSS grows less than 50 MB after
     warm-up, the wave field stays within |U| <= 10. Prints the Markdown summary."""
-    code = soak.main(["--steps", "200000", "--field-steps", "100000", "--quiet"])
+    code = soak(["--steps", "200000", "--field-steps", "100000", "--quiet"])
     out = capsys.readouterr().out
     with capsys.disabled():
         print("\n" + out)
