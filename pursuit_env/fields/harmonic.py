@@ -43,7 +43,8 @@ import scipy.sparse.linalg as spla
 from .._validate import positive
 from ..workspace import Workspace
 from .base import PotentialField
-from .green import GreenCache, LDLFactor
+from .green import GreenCache
+from .ldl import LDLFactor
 from .operators import (
     Boundary,
     FreeCells,

@@ -12,8 +12,9 @@ import scipy.sparse as sp
 
 from pursuit_env.fields import HarmonicField, WaveField, harmonic_direct
 from pursuit_env.fields import harmonic as harmonic_mod
-from pursuit_env.fields.green import CHAIN_GAP, GreenCache, LDLFactor
+from pursuit_env.fields.green import GreenCache
 from pursuit_env.fields.harmonic import build_operator
+from pursuit_env.fields.ldl import CHAIN_GAP, LDLFactor
 from pursuit_env.maps import make_map
 from pursuit_env.workspace import Workspace
 
@@ -179,18 +180,18 @@ def test_forward_paths_are_the_plain_scatter_bit_for_bit(name):
 def test_chains_cover_every_entry_once():
     """Each chain lies in one column, holds its entries by depth and zeros in between."""
     _, F, _, _, _ = problem("maze-dirichlet")
-    depth, runptr, run_lo, run_q, run_len, rev = F.runs
-    assert runptr[0] == 0 and runptr[-1] == run_q.size
+    depth, ptr, lo, start, length, entries = F.chains
+    assert ptr[0] == 0 and ptr[-1] == start.size
     seen = np.zeros(F.data.size, dtype=int)
     for k in range(F.n):
         q = np.arange(F.indptr[k], F.indptr[k + 1])
         d = depth[F.indices[q]]
-        for c in range(runptr[k], runptr[k + 1]):
-            inside = (run_lo[c] <= d) & (d < run_lo[c] + run_len[c])
-            assert inside.any() and d[inside].min() == run_lo[c]
-            seg = rev[run_q[c] : run_q[c] + run_len[c]]
-            expected = np.zeros(run_len[c])
-            expected[d[inside] - run_lo[c]] = F.data[q[inside]]
+        for c in range(ptr[k], ptr[k + 1]):
+            inside = (lo[c] <= d) & (d < lo[c] + length[c])
+            assert inside.any() and d[inside].min() == lo[c]
+            seg = entries[start[c] : start[c] + length[c]]
+            expected = np.zeros(length[c])
+            expected[d[inside] - lo[c]] = F.data[q[inside]]
             np.testing.assert_array_equal(seg, expected)
             assert np.all(np.diff(np.flatnonzero(seg)) <= CHAIN_GAP + 1)
             seen[q[inside]] += 1
