@@ -1,8 +1,8 @@
-"""The scripts run end to end and produce what they promise."""
+"""The scripts run end to end and produce what they promise (run as from a shell, through
+:func:`run_script`; the package's parts they are built from have their own tests)."""
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import runpy
 import sys
@@ -31,14 +31,6 @@ def run_script(name: str, argv: list[str]) -> int:
     return 0
 
 
-def load_script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses and worker processes look modules up by name
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_field_demo_reaches_target_and_writes_png(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     out = tmp_path / "demo.png"
@@ -50,7 +42,7 @@ def test_field_demo_reaches_target_and_writes_png(tmp_path, capsys):
 
 def test_bench_speed_quick_prints_ratios(capsys):
     pytest.importorskip("stable_baselines3")  # the batched env is an SB3 VecEnv
-    assert load_script("bench_speed").main(["--quick", "--no-train"]) == 0
+    assert run_script("bench_speed", ["--quick", "--no-train"]) == 0
     out = capsys.readouterr().out
     ours = [ln for ln in out.splitlines() if ln.startswith("| pursuit_evasion_v0")]
     assert len(ours) == 2  # scripted, and under random actions as the peers run
@@ -70,7 +62,7 @@ def test_bench_speed_peers_fall_back_to_older_names_and_report_api_changes(monke
     """A renamed peer env is found under its older name; a broken one costs one line."""
     import types
 
-    mod = load_script("bench_speed")
+    from agents import speed as mod
 
     class Env:
         def reset(self, seed=None):
