@@ -16,6 +16,8 @@ before anything runs, an argparse ``type``). :class:`ArgsParser` turns the class
 
 The parser is an ``ArgumentParser``, so a script keeps ``ap.error(...)`` for the checks that
 need more than one value; ``dataclasses.asdict(args)`` is what a run records.
+:func:`run_script` runs a script's command line in the calling process (for tests and
+notebooks: what it prints and its exit status are those of the shell command).
 
 Examples
 --------
@@ -33,12 +35,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import runpy
+import sys
 import types
 import typing
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, Generic, TypeVar
 
-__all__ = ["ArgsParser", "arg", "int_at_least", "positive_float", "positive_int"]
+__all__ = ["ArgsParser", "arg", "int_at_least", "positive_float", "positive_int", "run_script"]
 
 A = TypeVar("A")
 
@@ -190,3 +195,22 @@ class ArgsParser(argparse.ArgumentParser, Generic[A]):
     def parse(self, argv: Sequence[str] | None = None) -> A:
         """The ``args_class`` of ``argv`` (default ``sys.argv[1:]``); exit status 2 if refused."""
         return self.args_class(**vars(self.parse_args(argv)))
+
+
+def run_script(path: str | Path, argv: Sequence[str]) -> int:
+    """Run ``python <path> *argv`` in this process; return its exit status.
+
+    The script runs as ``__main__`` with ``sys.argv`` set (both restored afterwards), so
+    what it prints, its ``--help`` and its exit status are those of the shell command;
+    only the interpreter's start-up is saved. A ``SystemExit`` with a message counts as
+    status 1, as in a shell.
+    """
+    saved = sys.argv
+    sys.argv = [str(path), *argv]
+    try:
+        runpy.run_path(str(path), run_name="__main__")
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    finally:
+        sys.argv = saved
+    return 0

@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 from dataclasses import dataclass
 
 import pytest
 
-from pursuit_env.cli import ArgsParser, arg, int_at_least, positive_float, positive_int
+from pursuit_env.cli import (
+    ArgsParser,
+    arg,
+    int_at_least,
+    positive_float,
+    positive_int,
+    run_script,
+)
 
 
 @dataclass(frozen=True)
@@ -80,3 +88,20 @@ def test_every_field_must_be_an_option():
 
     with pytest.raises(TypeError, match=r"Bad\.a is not made by arg\(\)"):
         ArgsParser(Bad, prog="bad.py")
+
+
+def test_run_script_is_the_shell_command_in_this_process(tmp_path, capsys):
+    script = tmp_path / "x.py"
+    script.write_text(
+        "import sys\n"
+        "print('args', sys.argv[1:], __name__)\n"
+        "if sys.argv[1:] == ['bad']:\n"
+        "    sys.exit(2)\n"
+        "if sys.argv[1:] == ['msg']:\n"
+        "    sys.exit('failed')\n"
+    )
+    before = list(sys.argv)
+    assert run_script(script, ["ok"]) == 0
+    assert capsys.readouterr().out == "args ['ok'] __main__\n"
+    assert run_script(script, ["bad"]) == 2 and run_script(script, ["msg"]) == 1
+    assert sys.argv == before

@@ -4,31 +4,19 @@
 from __future__ import annotations
 
 import re
-import runpy
 import sys
 from pathlib import Path
 
 import pytest
 
+from pursuit_env import cli
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_script(name: str, argv: list[str]) -> int:
-    """Run ``python scripts/<name>.py *argv`` in this process (runpy); its exit status.
-
-    The script runs as ``__main__``, as from a shell, so what it prints and how it exits
-    are those of the command line; only the interpreter start-up is saved.
-    """
-    path = str(ROOT / "scripts" / f"{name}.py")
-    saved = sys.argv
-    sys.argv = [path, *argv]
-    try:
-        runpy.run_path(path, run_name="__main__")
-    except SystemExit as e:
-        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    finally:
-        sys.argv = saved
-    return 0
+    """``python scripts/<name>.py *argv`` in this process (:func:`pursuit_env.cli.run_script`)."""
+    return cli.run_script(ROOT / "scripts" / f"{name}.py", argv)
 
 
 def test_field_demo_reaches_target_and_writes_png(tmp_path, capsys):

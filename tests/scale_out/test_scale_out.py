@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -28,7 +27,7 @@ torch = pytest.importorskip("torch")
 import agents  # noqa: E402
 from agents.rllib import RLlibPolicy, make_rllib_env, module_dir  # noqa: E402
 from agents.rllib_training import build_config, env_config, init_modules, team_setup  # noqa: E402
-from pursuit_env import pursuit_evasion_v0  # noqa: E402
+from pursuit_env import cli, pursuit_evasion_v0  # noqa: E402
 from pursuit_env.rollout import policy_rng, run_episode  # noqa: E402
 
 pytestmark = pytest.mark.ray
@@ -54,17 +53,8 @@ TINY = [
 
 
 def run_script(name: str, argv: list[str]) -> int:
-    """Run ``python scripts/<name>.py *argv`` in this process (runpy); its exit status."""
-    path = str(ROOT / "scripts" / f"{name}.py")
-    saved = sys.argv
-    sys.argv = [path, *argv]
-    try:
-        runpy.run_path(path, run_name="__main__")
-    except SystemExit as e:
-        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    finally:
-        sys.argv = saved
-    return 0
+    """``python scripts/<name>.py *argv`` in this process (:func:`pursuit_env.cli.run_script`)."""
+    return cli.run_script(ROOT / "scripts" / f"{name}.py", argv)
 
 
 @pytest.fixture(scope="module")
