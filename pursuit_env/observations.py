@@ -1,56 +1,242 @@
 """Observations and the global state: pure functions of the simulator's state.
 
 One layout, one shape for both teams (so policies can share parameters). For agent ``i``
-with ``N`` agents and ``K`` rays, ``obs`` is float32 of length ``6 + 5 N + K``:
+with ``N`` agents and ``K`` rays, ``obs`` is float32 of length ``SLOTS + SLOT_SIZE N + K``
+(``6 + 5 N + K``); the names are this module's constants, which the kernel, the tests and
+:class:`ObservationLayout` use:
 
-=============  =====  ==================================================================
-slice          size   content (every entry within [-1, 1])
-=============  =====  ==================================================================
-0:2            2      own position, ``2 x / W - 1``, ``2 y / H - 1``
-2:4            2      own velocity / ``v_ref`` (``v_ref`` = the largest top speed)
-4              1      team: +1 pursuer, -1 evader
-5              1      time remaining, ``1 - t / (max_cycles dt)``
-6 + 5 j ...    5      agent ``j`` (in ``possible_agents`` order): relative position / map
-                      diagonal (2), relative velocity / (2 v_ref) (2), present flag (1);
-                      all zero for ``j = i`` and for agents no longer active
-6 + 5 N ...    K      range to clutter along ray ``k`` (angle ``2 pi k / K`` from +x),
-                      / ``ray_range``, in [0, 1]
-6 + 5 N + K    3      only with ``observe_field=True``: the unit direction of steepest
-                      descent of the harmonic potential (eq. 36) whose sinks are the
-                      agent's active opponents, i.e. the first step of the shortest way
-                      round clutter to them (2), and 1 if an opponent is reachable (1)
-=============  =====  ==================================================================
+=======================  =====  =====================================================
+entries                  size   content (every entry within [-1, 1])
+=======================  =====  =====================================================
+``POSITION``             2      own position, ``2 x / W - 1``, ``2 y / H - 1``
+``VELOCITY``             2      own velocity / ``v_ref`` (``v_ref`` = the largest top
+                                speed)
+``TEAM``                 1      +1 pursuer, -1 evader
+``TIME_LEFT``            1      time remaining, ``1 - t / (max_cycles dt)``
+``SLOTS + SLOT_SIZE j``  5      agent ``j`` (in ``possible_agents`` order): relative
+                                position / map diagonal (``SLOT_POSITION``, 2),
+                                relative velocity / (2 v_ref) (``SLOT_VELOCITY``, 2),
+                                present flag (``SLOT_PRESENT``, 1); all zero for
+                                ``j = i`` and for agents no longer active
+``layout.rays``          K      range to clutter along ray ``k`` (angle ``2 pi k / K``
+                                from +x), / ``ray_range``, in [0, 1]
+``layout.field``         3      only with ``observe_field=True``: the unit direction of
+                                steepest descent of the harmonic potential (eq. 36)
+                                whose sinks are the agent's active opponents, i.e. the
+                                first step of the shortest way round clutter to them
+                                (``FIELD_DIRECTION``, 2), and 1 if an opponent is
+                                reachable (``FIELD_REACHABLE``, 1)
+=======================  =====  =====================================================
+
+The compiled kernels (:func:`cast_rays`, :func:`observe`) take their arrays in bundles,
+unpacked by position (:class:`RayFan`, :class:`Obstacles`, :class:`ObservationScales`,
+and :class:`~pursuit_env.motion.AgentStates`): a NamedTuple or the plain tuple of its
+fields, the form this module passes (numba types a plain tuple in C, a NamedTuple in
+Python at 1-2 us a call).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numba
 import numpy as np
 from gymnasium import spaces
 
-from .kernels import cast_rays, observe
-from .sim import PursuitSim
+from .motion import unit_vectors
+
+if TYPE_CHECKING:
+    from .sim import PursuitSim
 
 __all__ = [
+    "FIELD_DIRECTION",
+    "FIELD_REACHABLE",
+    "FIELD_SIZE",
+    "POSITION",
+    "SLOTS",
+    "SLOT_POSITION",
+    "SLOT_PRESENT",
+    "SLOT_SIZE",
+    "SLOT_VELOCITY",
+    "TEAM",
+    "TIME_LEFT",
+    "VELOCITY",
     "FieldFeatures",
+    "ObservationLayout",
     "RayCaster",
     "batch_observations",
+    "cast_rays",
     "observation_size",
     "observations",
+    "observe",
     "state",
     "state_size",
 ]
 
+# ---------------------------------------------------------------- the layout
+
+#: Own position (2 entries), own velocity (2), team (1), time remaining (1).
+POSITION, VELOCITY, TEAM, TIME_LEFT = 0, 2, 4, 5
+#: Where the agents' slots start, and the entries of one slot.
+SLOTS, SLOT_SIZE = 6, 5
+#: Within a slot: relative position (2), relative velocity (2), present flag (1).
+SLOT_POSITION, SLOT_VELOCITY, SLOT_PRESENT = 0, 2, 4
+#: Entries of the field features, and within them: descent direction (2), reachable (1).
+FIELD_SIZE = 3
+FIELD_DIRECTION, FIELD_REACHABLE = 0, 2
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where the entries of an observation lie, for ``n_agents`` agents and ``n_rays`` rays
+    (with ``field``: the field features after the rays); see the module's table."""
+
+    n_agents: int
+    n_rays: int
+    field: bool = False
+
+    def slot(self, j: int) -> slice:
+        """The ``SLOT_SIZE`` entries of agent ``j``."""
+        return slice(SLOTS + SLOT_SIZE * j, SLOTS + SLOT_SIZE * (j + 1))
+
+    @property
+    def rays(self) -> slice:
+        """The ``n_rays`` ray ranges."""
+        start = SLOTS + SLOT_SIZE * self.n_agents
+        return slice(start, start + self.n_rays)
+
+    @property
+    def field_features(self) -> slice:
+        """The ``FIELD_SIZE`` field features (empty without ``field``)."""
+        start = self.rays.stop
+        return slice(start, start + (FIELD_SIZE if self.field else 0))
+
+    @property
+    def size(self) -> int:
+        return self.field_features.stop
+
 
 def observation_size(n_agents: int, n_rays: int, field: bool = False) -> int:
-    return 6 + 5 * n_agents + n_rays + (3 if field else 0)
-
-
-def state_size(n_agents: int) -> int:
-    return 1 + 5 * n_agents
+    """Length of one observation: :attr:`ObservationLayout.size`."""
+    return ObservationLayout(n_agents, n_rays, field).size
 
 
 def box(size: int) -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
+
+
+# ---------------------------------------------------------------- kernels
+
+
+class RayFan(NamedTuple):
+    """The rays of a :class:`RayCaster`: sample offsets, their distances, the range."""
+
+    #: ``(K, S, 2)`` offsets in metres of the samples along each ray.
+    offsets: np.ndarray
+    #: ``(S,)`` distance of each sample from the agent.
+    dist: np.ndarray
+    ray_range: float
+
+
+class Obstacles(NamedTuple):
+    """The map a ray or an observation reads: occupancy ``[iy, ix]``, cell size, extent."""
+
+    occupancy: np.ndarray
+    h: float
+    width: float
+    height: float
+
+
+class ObservationScales(NamedTuple):
+    """What scales an observation's entries (see the module's table)."""
+
+    n_pursuers: int
+    #: The largest top speed (m/s).
+    v_ref: float
+    dt: float
+    #: ``max_cycles * dt`` (seconds).
+    horizon: float
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_rays(pos, fan, grid, out):
+    """Range to clutter along the rays of ``fan`` from ``pos`` ``(B, N, 2)``, scaled to
+    [0, 1], written to ``out`` ``(B, N, K)``.
+
+    A ray reports the start of the segment before its first blocked sample (half a cell
+    short of it), or ``ray_range`` when every sample is free.
+    """
+    offsets, dist, ray_range = fan
+    occ, h, width, height = grid
+    ny, nx = occ.shape
+    for b in range(pos.shape[0]):
+        for i in range(pos.shape[1]):
+            for k in range(offsets.shape[0]):
+                r = ray_range
+                for s in range(offsets.shape[1]):
+                    x = pos[b, i, 0] + offsets[k, s, 0]
+                    y = pos[b, i, 1] + offsets[k, s, 1]
+                    free = x >= 0.0 and x < width and y >= 0.0 and y < height
+                    if free:
+                        ix = min(max(math.floor(x / h), 0), nx - 1)
+                        iy = min(max(math.floor(y / h), 0), ny - 1)
+                        free = not occ[iy, ix]
+                    if not free:
+                        r = dist[s] - 0.5 * h
+                        break
+                out[b, i, k] = min(max(r / ray_range, 0.0), 1.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def observe(state, scales, fan, grid, out):
+    """Observations ``(B, N, >= SLOTS + SLOT_SIZE N + K)`` of every agent of every copy.
+
+    ``state`` is an :class:`~pursuit_env.motion.AgentStates`, the rays those of ``fan``
+    over ``grid`` (:func:`cast_rays`); the entries follow the module's table, clipped to
+    [-1, 1] in float64 and then stored in ``out`` (float64, or float32: rounding after the
+    clip, as ``astype`` would, since -1 and 1 are exact in both). Entries past the rays
+    are left 0.
+    """
+    pos, vel, active, _, _, step_count = state
+    n_pursuers, v_ref, dt, horizon = scales
+    _, _, width, height = grid
+    offsets, _, _ = fan
+    B, N, K = pos.shape[0], pos.shape[1], offsets.shape[0]
+    rays = np.empty((B, N, K))
+    cast_rays(pos, fan, grid, rays)
+    diag = math.hypot(width, height)
+    first_ray = SLOTS + SLOT_SIZE * N
+    o = np.empty(out.shape[2])
+    for b in range(B):
+        time_left = max(0.0, 1.0 - (step_count[b] * dt) / horizon)
+        for i in range(N):
+            o[:] = 0.0
+            o[POSITION] = 2 * pos[b, i, 0] / width - 1
+            o[POSITION + 1] = 2 * pos[b, i, 1] / height - 1
+            o[VELOCITY] = vel[b, i, 0] / v_ref
+            o[VELOCITY + 1] = vel[b, i, 1] / v_ref
+            o[TEAM] = 1.0 if i < n_pursuers else -1.0
+            o[TIME_LEFT] = time_left
+            for j in range(N):
+                if j == i or not active[b, j]:
+                    continue
+                slot = SLOTS + SLOT_SIZE * j
+                o[slot + SLOT_POSITION] = (pos[b, j, 0] - pos[b, i, 0]) / diag
+                o[slot + SLOT_POSITION + 1] = (pos[b, j, 1] - pos[b, i, 1]) / diag
+                o[slot + SLOT_VELOCITY] = (vel[b, j, 0] - vel[b, i, 0]) / (2 * v_ref)
+                o[slot + SLOT_VELOCITY + 1] = (vel[b, j, 1] - vel[b, i, 1]) / (2 * v_ref)
+                o[slot + SLOT_PRESENT] = 1.0
+            for k in range(K):
+                o[first_ray + k] = rays[b, i, k]
+            for q in range(first_ray + K):
+                o[q] = min(max(o[q], -1.0), 1.0)
+            for q in range(o.size):
+                out[b, i, q] = o[q]
+
+
+# ---------------------------------------------------------------- Python side
 
 
 class RayCaster:
@@ -70,6 +256,10 @@ class RayCaster:
         self.offsets = np.ascontiguousarray(
             self.dist[None, :, None] * np.stack([np.cos(ang), np.sin(ang)], -1)[:, None, :]
         )
+        ws = self.ws
+        # the kernels' bundles, as plain tuples
+        self.fan = tuple(RayFan(self.offsets, self.dist, self.ray_range))
+        self.grid = tuple(Obstacles(ws.occupancy, ws.cell_size, ws.width, ws.height))
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
         """``(n, K)`` ranges in [0, 1] for points ``(n, 2)``."""
@@ -78,11 +268,7 @@ class RayCaster:
     def cast(self, positions: np.ndarray) -> np.ndarray:
         """``(B, n, K)`` ranges for the points ``(B, n, 2)`` of a batch of envs."""
         out = np.empty(positions.shape[:2] + (self.n_rays,))
-        ws = self.ws
-        cast_rays(
-            positions, self.offsets, self.dist, self.ray_range, ws.occupancy, ws.cell_size,
-            ws.width, ws.height, out,
-        )  # fmt: skip
+        cast_rays(positions, self.fan, self.grid, out)
         return out
 
 
@@ -102,10 +288,10 @@ class FieldFeatures:
         self.fields = [HarmonicField(sim.workspace, target_radius=radius) for _ in range(2)]
 
     def __call__(self) -> np.ndarray:
-        """``(N, 3)``: unit descent direction (2) and reachable flag (1) of every agent."""
+        """``(N, FIELD_SIZE)``: unit descent direction and reachable flag of every agent."""
         sim = self.sim
         n_p = sim.n_pursuers
-        out = np.zeros((len(sim.agent_ids), 3))
+        out = np.zeros((len(sim.agent_ids), FIELD_SIZE))
         teams = ((slice(0, n_p), slice(n_p, None)), (slice(n_p, None), slice(0, n_p)))
         for field, (rows, opp) in zip(self.fields, teams, strict=True):
             targets = sim.positions[opp][sim.active[opp]]
@@ -113,10 +299,10 @@ class FieldFeatures:
                 continue
             field.reset(targets)
             pos = sim.positions[rows]
-            g = -field.gradient(pos)
-            norm = np.hypot(g[:, 0], g[:, 1])[:, None]
-            out[rows, :2] = np.divide(g, norm, out=np.zeros_like(g), where=norm > 0)
-            out[rows, 2] = field.reachable(pos)
+            direction = np.empty((len(pos), 2))
+            unit_vectors(np.ascontiguousarray(-field.gradient(pos)), 0.0, direction)
+            out[rows, FIELD_DIRECTION : FIELD_DIRECTION + 2] = direction
+            out[rows, FIELD_REACHABLE] = field.reachable(pos)
         return out
 
 
@@ -127,12 +313,12 @@ def observations(
     horizon: float,
     field: FieldFeatures | None = None,
 ) -> np.ndarray:
-    """Observations of every agent, ``(N, 6 + 5 N + K [+ 3])`` float32 (rows of inactive agents too)."""
-    n = len(sim.agent_ids)
-    extra = 3 if field is not None else 0
+    """Observations of every agent, ``(N, size)`` float32 (rows of inactive agents too)."""
+    extra = FIELD_SIZE if field is not None else 0
     out = batch_observations(sim, rays, v_ref, horizon, extra=extra, dtype=np.float32)[0]
     if field is not None:
-        out[:, 6 + 5 * n + rays.n_rays :] = np.clip(field(), -1.0, 1.0)
+        layout = ObservationLayout(len(sim.agent_ids), rays.n_rays, field=True)
+        out[:, layout.field_features] = np.clip(field(), -1.0, 1.0)
     return out
 
 
@@ -144,18 +330,22 @@ def batch_observations(
     extra: int = 0,
     dtype: type = np.float64,
 ) -> np.ndarray:
-    """Observations of every agent of every copy of a batched sim, ``(B, N, 6 + 5 N + K +
+    """Observations of every agent of every copy of a batched sim, ``(B, N, size +
     extra)`` in [-1, 1] (the ``extra`` trailing entries left 0): float64, or float32 with
     ``dtype=np.float32`` (the float64 values rounded, as ``astype`` does)."""
     n = len(sim.agent_ids)
     out = np.empty((sim.batch, n, observation_size(n, rays.n_rays) + extra), dtype=dtype)
-    ws = sim.workspace
-    observe(
-        sim.batch_positions, sim.batch_velocities, sim.batch_active, sim.batch_step_count,
-        sim.config.dt, horizon, sim.n_pursuers, ws.width, ws.height, v_ref, rays.offsets,
-        rays.dist, rays.ray_range, ws.occupancy, ws.cell_size, out,
-    )  # fmt: skip
+    state = (
+        sim.batch_positions, sim.batch_velocities, sim.batch_active, sim.batch_captured,
+        sim.batch_capture_times, sim.batch_step_count,
+    )  # an AgentStates, plain  # fmt: skip
+    scales = (sim.n_pursuers, v_ref, sim.config.dt, horizon)  # ObservationScales, plain
+    observe(state, scales, rays.fan, rays.grid, out)
     return out
+
+
+def state_size(n_agents: int) -> int:
+    return 1 + 5 * n_agents
 
 
 def state(sim: PursuitSim, v_ref: float, horizon: float) -> np.ndarray:

@@ -361,13 +361,16 @@ class PursuitSim:
         run = self._every if run is None else np.asarray(run, dtype=bool)
         vel = self.batch_velocities.copy()
         newly = np.empty((self.batch, self.n_evaders), dtype=bool)
-        move_and_capture(
-            self.batch_positions, np.ascontiguousarray(actions, dtype=float), self.speeds,
-            self.batch_active, self.batch_captured, self.batch_capture_times,
-            self.batch_step_count, self.n_pursuers, cfg.dt, cfg.capture_radius,
-            cfg.terminate_on_capture, self.workspace.occupancy, self.workspace.cell_size,
-            WALL_MARGIN * self.workspace.cell_size, vel, newly, run,
+        ws = self.workspace
+        # AgentStates, CaptureRules and Walls of pursuit_env.motion, as plain tuples
+        state = (
+            self.batch_positions, vel, self.batch_active, self.batch_captured,
+            self.batch_capture_times, self.batch_step_count,
         )  # fmt: skip
+        rules = (self.speeds, self.n_pursuers, cfg.dt, cfg.capture_radius, cfg.terminate_on_capture)
+        walls = (ws.occupancy, ws.cell_size, WALL_MARGIN * ws.cell_size)
+        actions = np.ascontiguousarray(actions, dtype=float)
+        move_and_capture(state, actions, run, rules, walls, newly)
         self.batch_velocities = vel
         return newly
 

@@ -2,19 +2,27 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
 from agents.controllers import NORM_GUARD, normalise
-from pursuit_env import kernels, pursuit_evasion_v0
+from pursuit_env import pursuit_evasion_v0, reference
 from pursuit_env.config import EnvConfig
 from pursuit_env.fields import HarmonicField
 from pursuit_env.fields.harmonic import rim_of_disc
 from pursuit_env.fields.operators import disc_weights
-from pursuit_env.kernels import batch_reachable, finish_action, finish_actions, min_hypot
 from pursuit_env.maps import make_map
+from pursuit_env.motion import finish_action, finish_actions, min_hypot
 from pursuit_env.observations import batch_observations
+from pursuit_env.regions import agent_summaries, batch_reachable
 from pursuit_env.rewards import step_rewards
+
+# The C library's hypot (the compiled kernels', np.hypot's) is not CPython's math.hypot,
+# which the kernels call when numba's JIT is off: their bit-for-bit checks need the JIT.
+jit_only = pytest.mark.skipif(
+    numba.config.DISABLE_JIT, reason="bit-for-bit against np.hypot needs the compiled kernels"
+)
 
 
 def _numpy_normalise(g: np.ndarray) -> np.ndarray:
@@ -22,6 +30,7 @@ def _numpy_normalise(g: np.ndarray) -> np.ndarray:
     return np.divide(g, n, out=np.zeros_like(g), where=n > NORM_GUARD)
 
 
+@jit_only
 def test_normalise_equals_the_numpy_formula_bit_for_bit():
     rng = np.random.default_rng(0)
     g = rng.standard_normal((20_000, 2)) * np.exp(rng.uniform(-700, 700, (20_000, 2)))
@@ -33,6 +42,7 @@ def test_normalise_equals_the_numpy_formula_bit_for_bit():
     assert normalise(g.reshape(4, -1, 2)).tobytes() == want.tobytes()
 
 
+@jit_only
 def test_finish_action_equals_the_numpy_formula_bit_for_bit():
     """The policies' last step: np.hypot, a / n above 1, then astype(float32)."""
     rng = np.random.default_rng(1)
@@ -50,10 +60,11 @@ def test_finish_action_equals_the_numpy_formula_bit_for_bit():
         assert not finish_action(np.array(bad), out)
 
 
-@pytest.mark.parametrize("n_e", [1, 2, 3, 6, 7])  # above SEQUENTIAL_SUM numpy runs both
+@pytest.mark.parametrize("n_e", [1, 2, 3, 6, 7, 8, 9, 15, 16, 17, 63, 64])
 @pytest.mark.parametrize("shaping", [0.0, 0.5, 2.0])
 def test_step_rewards_kernel_equals_numpy(n_e, shaping):
-    assert n_e <= kernels.SEQUENTIAL_SUM  # the batch of 200 takes the kernel
+    """Every team size the config allows (1-64 evaders: numpy's sum changes its order at
+    8), against the numpy formula of pursuit_env.reference."""
     cfg = EnvConfig.from_kwargs(
         n_pursuers=3, n_evaders=n_e, distance_shaping=shaping, reward_alive=0.7
     )
@@ -67,8 +78,13 @@ def test_step_rewards_kernel_equals_numpy(n_e, shaping):
     d1[rng.random((B, n_e)) < 0.1] = np.inf
     with np.errstate(invalid="ignore"):  # inf - inf, masked out
         fast = step_rewards(cfg, unc, newly, d0, d1)
-        slow = step_rewards(cfg, unc[None], newly[None], d0[None], d1[None])[0]  # numpy path
+        slow = reference.step_rewards(cfg, unc, newly, d0, d1)
+        one = step_rewards(cfg, unc[3], newly[3], d0[3], d1[3])  # (n_e,) inputs
+        leading = step_rewards(cfg, unc.reshape(2, 100, n_e), newly.reshape(2, 100, n_e),
+                               d0.reshape(2, 100, n_e), d1.reshape(2, 100, n_e))  # fmt: skip
     assert fast.tobytes() == slow.tobytes()
+    assert one.tobytes() == slow[3].tobytes()
+    assert leading.tobytes() == slow.reshape(2, 100, -1).tobytes()
 
 
 def test_reachable_equals_the_component_formula():
@@ -77,9 +93,7 @@ def test_reachable_equals_the_component_formula():
     f = HarmonicField(ws, target_radius=1.0).reset(ws.random_free_points(rng, 2))
     pts = rng.uniform(-2, ws.width + 2, (3000, 2))
     pts[:3] = [[np.nan, 3.0], [np.inf, 5.0], f.targets[0]]
-    comp = ws.component_of(pts)
-    want = (comp[:, None] == ws.component_of(f.targets)).any(axis=1) & (comp > 0)
-    np.testing.assert_array_equal(f.reachable(pts), want)
+    np.testing.assert_array_equal(f.reachable(pts), reference.reachable(ws, pts, f.targets))
     assert f.reachable(pts.reshape(3, 1000, 2)).shape == (3, 1000)
 
 
@@ -162,19 +176,34 @@ def test_batch_reachable_equals_the_component_formula():
     out = np.empty(counts.size, dtype=bool)
     batch_reachable(pos, targets, counts, ws.occupancy, ws.components, ws.cell_size,
                     ws.width, ws.height, out)  # fmt: skip
-    comp, tc = ws.component_of(pos), ws.component_of(targets)
-    owner = np.repeat(np.arange(counts.size), counts)
-    want = [comp[e] > 0 and bool((tc[owner == e] == comp[e]).any()) for e in range(counts.size)]
+    parts = np.split(targets, np.cumsum(counts)[:-1])
+    want = [reference.reachable(ws, pos[e : e + 1], parts[e])[0] for e in range(counts.size)]
     np.testing.assert_array_equal(out, want)
     assert not out[1]  # no targets, nothing to reach
 
 
-def test_step_rewards_with_integer_flags_take_the_numpy_path():
-    """Only bool flags take the kernel; other dtypes weigh the terms as numpy does."""
+def test_step_rewards_read_flags_as_bool():
     cfg = EnvConfig(n_pursuers=1, n_evaders=2, distance_shaping=1.0)
-    before = np.array([[2, 1]])  # not flags: numpy multiplies by the values
-    caught = np.zeros((1, 2), dtype=bool)
+    before = np.array([[2, 0]])
+    caught = np.zeros((1, 2), dtype=int)
     d0, d1 = np.array([[3.0, 2.0]]), np.array([[2.0, 1.0]])
     got = step_rewards(cfg, before, caught, d0, d1)
-    np.testing.assert_array_equal(got, step_rewards(cfg, before.astype(float), caught, d0, d1))
-    assert not np.array_equal(got, step_rewards(cfg, before > 0, caught, d0, d1))
+    assert got.tobytes() == step_rewards(cfg, before != 0, caught != 0, d0, d1).tobytes()
+    np.testing.assert_array_equal(got[0, 1:], [cfg.dt - 1.0, 0.0])
+
+
+def test_agent_summaries_equal_the_numpy_formula():
+    """Nearest active opponent and no_path per agent, against pursuit_env.reference."""
+    ws = make_map("rooms", cell_size=0.5)
+    rng = np.random.default_rng(4)
+    B, n_p, N = 30, 2, 5
+    pos = rng.uniform(-1, [ws.width + 1, ws.height + 1], (B, N, 2))
+    pos[0, 0] = [-0.5, 3.0]  # outside the map: no component, so no path
+    active = rng.random((B, N)) < 0.8
+    nearest, no_path = np.empty((B, N)), np.empty((B, N), dtype=bool)
+    agent_summaries(pos, active, n_p, ws.occupancy, ws.components, ws.cell_size, ws.width,
+                    ws.height, nearest, no_path)  # fmt: skip
+    want_nearest, want_no_path = reference.summaries(ws, pos, active, n_p)
+    assert nearest.tobytes() == want_nearest.tobytes()
+    np.testing.assert_array_equal(no_path, want_no_path)
+    assert no_path.any() and not no_path.all()

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .. import kernels
+from .. import regions
 from .._validate import positive
 from ..workspace import Workspace
 from .operators import Boundary, check_boundary, disc_weights
@@ -356,7 +356,7 @@ class PotentialField(ABC):
         p = ws._as_points(points)
         out = np.empty(p.shape[:-1], dtype=bool)
         start = _NO_POINT if self._start is None else self._start.reshape(1, 2)
-        kernels.reachable(
+        regions.reachable(
             np.ascontiguousarray(p).reshape(-1, 2), self.targets, start, ws.occupancy,
             ws.components, ws.cell_size, ws.width, ws.height, out.reshape(-1),
         )  # fmt: skip
