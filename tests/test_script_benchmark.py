@@ -286,7 +286,7 @@ PPO("MlpPolicy", env, policy_kwargs={"net_arch": [33000]}, seed=0, device="cpu")
 
 
 def test_a_large_learned_policy_does_not_hang_the_process_pool(tmp_path):
-    """Issue 18: loading the model in the parent (to check its spec) starts torch's OpenMP
+    """Loading the model in the parent (to check its spec) starts torch's OpenMP
     threads; forked workers then hung in their first large torch operation (a layer of
     of 33000 units here, above torch's grain of 32768; the [128, 128] model of the issue did so on other inputs).
     """

@@ -77,7 +77,7 @@ def test_ppo_run_saves_model_config_evaluations_and_checkpoints(ppo_run):
 
 
 def test_every_checkpoint_and_the_best_model_have_their_json(ppo_run):
-    """Item 8: LearnedPolicy checks team and layout of a checkpoint as of the final model."""
+    """LearnedPolicy checks team and layout of a checkpoint as of the final model."""
     final = json.loads((ppo_run / "model.json").read_text())
     for steps in (1024, 2048):
         cp = ppo_run / "checkpoints" / f"ppo_{steps}_steps.zip"
@@ -203,7 +203,7 @@ def test_sac_smoke_and_algorithm_detection_without_config(tmp_path):
     ],
 )
 def test_bad_args_exit_2_with_one_line_and_no_run_folder(tmp_path, capsys, argv, message):
-    """Item 10: every argument is checked before anything is made."""
+    """Every argument is checked before anything is made."""
     out = tmp_path / "runs"
     small = ["--total-timesteps", "64", "--n-steps", "32", "--batch-size", "32", "--n-envs", "1"]
     small += ["--eval-freq", "0", "--checkpoint-freq", "0", "--env-kwargs", OPEN]
@@ -228,7 +228,7 @@ def test_bad_args_out_dir_a_file_and_argparse(tmp_path, capsys):
     )
 
 
-# --- item 5: captures of either team -------------------------------------------------------
+# --- captures of either team ---------------------------------------------------------------
 
 #: Every episode ends by capture at the first step: the agents start 1 m apart, 2 m capture.
 CAUGHT = {
@@ -279,7 +279,7 @@ def test_pursuer_captures_without_terminate_on_capture_are_not_counted(tmp_path,
     assert tr["episodes"] == 16 and "captures not counted" in capsys.readouterr().out
 
 
-# --- item 8: Ctrl-C keeps the model ----------------------------------------------------------
+# --- Ctrl-C keeps the model ------------------------------------------------------------------
 
 
 def strict_json(path: Path) -> dict:
@@ -381,7 +381,7 @@ def test_ctrl_c_in_a_terminal_saves_the_model_and_exits_130(tmp_path):
     agents.LearnedPolicy(tmp_path / "c" / "model.zip")
 
 
-# --- item 4: standard JSON -------------------------------------------------------------------
+# --- standard JSON ---------------------------------------------------------------------------
 
 
 def test_model_and_checkpoint_json_are_standard_json_with_an_infinite_argument(tmp_path):

@@ -53,7 +53,7 @@ def shipped_config() -> dict:
     return json.loads(SHIPPED.with_suffix(".json").read_text())
 
 
-# --- item 3: another layout of the same shape is refused -----------------------------------
+# --- another layout of the same shape is refused -------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -163,7 +163,7 @@ def test_a_model_without_json_or_env_config_is_checked_by_shape_only(tmp_path):
         run_episode(env, {"pursuer_0": agents.PurePursuit(), "evader_0": pol}, seed=0)
 
 
-# --- item 10: a model JSON that is not an object -------------------------------------------
+# --- a model JSON that is not an object ----------------------------------------------------
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Scaling out on Ray (issue 9): RLlib training of both teams, checkpoints played through
+"""Scaling out on Ray: RLlib training of both teams, checkpoints played through
 the policy interface, and the benchmark as Ray tasks giving the process pool's tables.
 
 On a local Ray instance with 2 CPUs, smoke-sized: one training iteration on the open map
