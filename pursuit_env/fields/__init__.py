@@ -7,7 +7,8 @@ and ``reachable``.
 
 from .base import PotentialField
 from .diffusion import DiffusionField
-from .harmonic import HarmonicField, harmonic_direct, operator_cache_info
+from .harmonic import HarmonicField, operator_cache_info
+from .reference import harmonic_direct
 from .wave import WaveField
 
 __all__ = [

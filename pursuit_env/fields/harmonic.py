@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .._validate import positive
 from ..workspace import Workspace
@@ -48,12 +47,10 @@ from .ldl import LDLFactor
 from .operators import (
     Boundary,
     FreeCells,
-    check_boundary,
-    disc_weights,
     laplacian,
 )
 
-__all__ = ["HarmonicField", "harmonic_direct", "operator_cache_info"]
+__all__ = ["HarmonicField", "operator_cache_info"]
 
 #: Stiffness of the soft sink rows; equal to the interior diagonal of ``A``.
 KAPPA = 4.0
@@ -312,42 +309,3 @@ class HarmonicField(PotentialField):
         if ids.size:
             out[op.cells.flat] = op.cache.factor.expand(x)
         return out.reshape(self.workspace.shape)
-
-
-def harmonic_direct(
-    workspace: Workspace,
-    targets: np.ndarray,
-    *,
-    boundary: Boundary = "dirichlet",
-    C: float = 1.0,
-    target_radius: float = 0.5,
-    start: np.ndarray | None = None,
-    screening_length: float | None = None,
-) -> np.ndarray:
-    """``U = C - V`` of :class:`HarmonicField`, the naive way: assemble ``A'`` and solve.
-
-    Rebuilds the whole matrix with the sink rows and calls ``scipy.sparse.linalg.spsolve``:
-    the reference for tests and the baseline of ``scripts/bench_speed.py``.
-    """
-    boundary = check_boundary(boundary)
-    pinned_flat = None
-    if boundary == "neumann" and (start is not None or not screening_length):
-        if start is None:
-            raise ValueError("boundary='neumann' needs start (or a screening_length)")
-        iy, ix = workspace.cell_of(np.asarray(start, dtype=float))
-        pinned_flat = int(iy * workspace.shape[1] + ix)
-    A, cells, _, unknown = build_operator(
-        workspace, boundary, pinned_flat, _screening(workspace, screening_length)
-    )
-    flat, w = disc_weights(
-        workspace, np.asarray(targets, float).reshape(-1, 2), target_radius, unknown
-    )
-    ids = cells.index.ravel()[flat]
-    scale = np.ones(cells.n)
-    scale[ids] = 1.0 - w
-    A2 = sp.diags(scale) @ A + sp.csc_matrix((w * KAPPA, (ids, ids)), shape=A.shape)
-    b = np.zeros(cells.n)
-    b[ids] = w * KAPPA * C
-    out = np.zeros(workspace.occupancy.size)
-    out[cells.flat] = spla.spsolve(sp.csc_matrix(A2), b)
-    return out.reshape(workspace.shape)

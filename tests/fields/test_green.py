@@ -15,6 +15,7 @@ from pursuit_env.fields import harmonic as harmonic_mod
 from pursuit_env.fields.green import GreenCache
 from pursuit_env.fields.harmonic import build_operator
 from pursuit_env.fields.ldl import CHAIN_GAP, LDLFactor
+from pursuit_env.fields.reference import forward_path, root_path
 from pursuit_env.maps import make_map
 from pursuit_env.workspace import Workspace
 
@@ -61,14 +62,6 @@ def problem(case: str):
     Linv = sla.solve_triangular(Lunit, np.eye(n), lower=True, unit_diagonal=True)
     Ainv = np.linalg.inv(A.toarray())
     return A, F, L, Linv, Ainv
-
-
-def root_path(parent: np.ndarray, k: int) -> list[int]:
-    path = []
-    while k >= 0:
-        path.append(int(k))
-        k = int(parent[k])
-    return path
 
 
 def all_paths(F: LDLFactor):
@@ -157,24 +150,13 @@ def test_forward_paths_equal_dense_solves(case):
         np.testing.assert_allclose(val[j, : lens[j]], ref, rtol=1e-13, atol=0)
 
 
-def scatter_solve(F: LDLFactor, p: int) -> np.ndarray:
-    """``D^{-1/2} L^{-1} e_p`` on p's root path by the plain column-by-column scatter."""
-    z = np.zeros(F.n)
-    z[p] = 1.0
-    path = root_path(F.parent, p)
-    for k in path:
-        for q in range(F.indptr[k], F.indptr[k + 1]):
-            z[F.indices[q]] -= F.data[q] * z[k]
-    return z[path] * F.rdiag[path]
-
-
 @pytest.mark.parametrize("name", ["cluttered-dirichlet", "split-pinned-neumann"])
 def test_forward_paths_are_the_plain_scatter_bit_for_bit(name):
     """The chain-by-chain solve adds the same terms in the same order as the scatter."""
     _, F, _, _, _ = problem(name)
     idx, val, lens = all_paths(F)
     for j in range(0, F.n, max(1, F.n // 40)):
-        assert val[j, : lens[j]].tobytes() == scatter_solve(F, int(F.pos[j])).tobytes()
+        assert val[j, : lens[j]].tobytes() == forward_path(F, int(F.pos[j])).tobytes()
 
 
 def test_chains_cover_every_entry_once():

@@ -8,6 +8,7 @@ import pytest
 from pursuit_env.fields import HarmonicField, harmonic_direct, operator_cache_info
 from pursuit_env.fields import harmonic as harmonic_mod
 from pursuit_env.fields.operators import laplacian
+from pursuit_env.fields.reference import harmonic_dense
 from pursuit_env.maps import PRESETS, make_map
 from pursuit_env.workspace import Workspace
 
@@ -22,45 +23,6 @@ TINY = """
 """
 
 
-def dense_reference(ws: Workspace, target, radius, C=1.0, boundary="dirichlet", start=None):
-    """U from a dense solve written from the stencil definition, cell by cell."""
-    ny, nx = ws.shape
-    h = ws.cell_size
-    free = ~ws.occupancy
-    pin = None
-    if boundary == "neumann":
-        iy, ix = ws.cell_of(np.asarray(start, float))
-        pin = (int(iy), int(ix))
-        comp = ws.components[pin]
-        free = free & (ws.components == comp)
-    cells = [(i, j) for i in range(ny) for j in range(nx) if free[i, j] and (i, j) != pin]
-    num = {c: k for k, c in enumerate(cells)}
-    n = len(cells)
-    M = np.zeros((n, n))
-    b = np.zeros(n)
-    tx, ty = target
-    for (i, j), k in num.items():
-        d = np.hypot((j + 0.5) * h - tx, (i + 0.5) * h - ty)
-        w = min(max((radius - d) / h + 0.5, 0.0), 1.0)
-        row = np.zeros(n)
-        for a, c in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
-            if (a, c) in num:
-                row[k] += 1.0
-                row[num[(a, c)]] -= 1.0
-            elif (a, c) == pin or boundary == "dirichlet":
-                row[k] += 1.0  # neighbour held at U = 0
-            # neumann wall: mirror ghost, no contribution
-        row *= 1.0 - w
-        row[k] += 4.0 * w
-        M[k] = row
-        b[k] = 4.0 * w * C
-    u = np.linalg.solve(M, b)
-    out = np.zeros((ny, nx))
-    for (i, j), k in num.items():
-        out[i, j] = u[k]
-    return out
-
-
 @pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
 def test_matches_dense_reference_on_tiny_grid(boundary):
     """Green's-function update equals a dense numpy solve of the same discrete problem."""
@@ -71,7 +33,7 @@ def test_matches_dense_reference_on_tiny_grid(boundary):
         if boundary == "neumann":
             start = ws.random_free_points(rng, 1)[0]
         f = HarmonicField(ws, boundary=boundary, target_radius=0.4).reset(target, start=start)
-        ref = dense_reference(ws, target, 0.4, boundary=boundary, start=start)
+        ref = harmonic_dense(ws, target, target_radius=0.4, boundary=boundary, start=start)
         np.testing.assert_allclose(f.u, ref, rtol=0, atol=1e-10)
 
 

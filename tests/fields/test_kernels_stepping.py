@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from dense import minus_laplacian, unknown_cells
 
-from pursuit_env.fields.harmonic import KAPPA, build_operator
+from pursuit_env.fields import reference as ref
+from pursuit_env.fields.harmonic import build_operator
 from pursuit_env.fields.substeps import (
     DiscSink,
     DiscSinks,
@@ -37,9 +37,9 @@ def setup(boundary: str, seed: int = 0):
     ny, nx = ws.shape
     pinned_flat = nx + 1 if boundary == "neumann" else None
     _, _, deg, unknown = build_operator(ws, boundary, pinned_flat, 0.0)
-    cells, pin = unknown_cells(ws, boundary, START if boundary == "neumann" else None)
+    cells, pin = ref.unknown_cells(ws, boundary, START if boundary == "neumann" else None)
     assert [i * nx + j for i, j in cells] == np.flatnonzero(unknown).tolist()
-    M, _ = minus_laplacian(ws, boundary, cells, pin)
+    M, _ = ref.minus_laplacian(ws, boundary, cells, pin)
     flat = np.flatnonzero(unknown)
     rng = np.random.default_rng(seed)
     U = np.zeros(ny * nx)
@@ -53,19 +53,6 @@ def setup(boundary: str, seed: int = 0):
     w = np.array([0.3, 1.0, 0.6, 0.15, 0.9])
     pos = np.searchsorted(flat, disc)  # disc cells among the unknowns
     return ws, unknown, deg, M, flat, U, U_old, disc, w, pos
-
-
-def reference(M, flat, U, U_old, n, a, b, c, pos, w, C):
-    """n substeps on the unknowns, written from the definition with a dense -A."""
-    u, u_old = U[flat].copy(), U_old[flat].copy()
-    for _ in range(n):
-        v = a * u + b * u_old + c * (M @ u)
-        v[pos] = u[pos]  # disc cells sit out the substep
-        mv = M @ v  # -A u with the disc restored
-        ud = u[pos]
-        v[pos] = ud + ((1.0 - w) * mv[pos] - w * KAPPA * (ud - C)) / KAPPA
-        u_old, u = u, v
-    return u, u_old
 
 
 def coefficients(kind: str):
@@ -91,7 +78,7 @@ def test_substeps_match_the_numpy_transcription(boundary, kind, n):
     ws, unknown, deg, M, flat, U, U_old, disc, w, pos = setup(boundary)
     abc = coefficients(kind)
     C = 1.3
-    ref_u, ref_old = reference(M, flat, U, U_old, n, *abc, pos, w, C)
+    ref_u, ref_old = ref.substeps(M, U[flat], U_old[flat], n, abc, pos, w, C)
     U_in, U_old_in = U.copy(), U_old.copy()
     got_u, got_old = run(U_in, U_old_in, unknown, deg, ws.shape[1], n, abc, disc, w, C)
     np.testing.assert_allclose(got_u[flat], ref_u, rtol=0, atol=1e-13)

@@ -114,8 +114,7 @@ def test_set_state_validates(cls):
 @pytest.mark.parametrize("cls", FIELDS)
 def test_stepping_matches_a_dense_reference_with_a_moving_target(cls, boundary):
     """Several env steps with a moving target equal the dense-matrix algorithm (<= 1e-12)."""
-    from dense import disc, minus_laplacian, relax_disc, unknown_cells
-
+    from pursuit_env.fields import reference as ref
     from pursuit_env.workspace import Workspace
 
     ws = Workspace.from_ascii(
@@ -133,8 +132,8 @@ def test_stepping_matches_a_dense_reference_with_a_moving_target(cls, boundary):
     path = [(1.0, 0.8), (1.4, 0.9), (1.9, 0.8), (2.5, 1.0)]
     kw = {"diffusivity": 0.5} if cls is DiffusionField else {"wave_speed": 3.0, "damping": 1.0}
     f = cls(ws, boundary=boundary, target_radius=0.4, **kw).reset(path[0], start=start)
-    cells, pin = unknown_cells(ws, boundary, start)
-    M, num = minus_laplacian(ws, boundary, cells, pin)
+    cells, pin = ref.unknown_cells(ws, boundary, start)
+    M, _ = ref.minus_laplacian(ws, boundary, cells, pin)
     u = np.array([f.u[c] for c in cells])
     u0, u_old = u.copy(), u.copy()
     h, dt = ws.cell_size, 0.1
@@ -142,16 +141,13 @@ def test_stepping_matches_a_dense_reference_with_a_moving_target(cls, boundary):
         f.step(dt, target)
         n = f.substeps_for(dt)
         tau = dt / n
-        idx, w = disc(ws, cells, target, 0.4)
-        for _ in range(n):
-            if cls is DiffusionField:
-                v = u + 0.5 * tau / h**2 * (M @ u)
-            else:
-                c2, g = (3.0 * tau / h) ** 2, 0.5 * 1.0 * tau
-                v = (2 * u - (1 - g) * u_old + c2 * (M @ u)) / (1 + g)
-            v[idx] = u[idx]  # disc cells sit out the substep...
-            v = relax_disc(M, v, idx, w, 1.0)  # ...then relax their rows
-            u_old, u = u, v
+        idx, w = ref.disc(ws, cells, target, 0.4)
+        if cls is DiffusionField:  # forward Euler, D = 0.5
+            abc = (1.0, 0.0, 0.5 * tau / h**2)
+        else:  # damped leapfrog, a = 3, gamma = 1
+            c2, g = (3.0 * tau / h) ** 2, 0.5 * 1.0 * tau
+            abc = (2 / (1 + g), -(1 - g) / (1 + g), c2 / (1 + g))
+        u, u_old = ref.substeps(M, u, u_old, n, abc, idx, w, 1.0)
         got = np.array([f.u[c] for c in cells])
         np.testing.assert_allclose(got, u, rtol=0, atol=1e-12)
     assert np.abs(u - u0).max() > 1e-2  # the moving target really changed the field
