@@ -22,7 +22,7 @@ import numpy as np
 from pursuit_env._validate import finite, non_negative, positive
 from pursuit_env.fields import HarmonicField
 from pursuit_env.kernels import min_hypot
-from pursuit_env.sim import SimView
+from pursuit_env.sim import SimView, sink_radius
 
 from .base import ScriptedPolicy
 from .controllers import normalise
@@ -40,7 +40,7 @@ class _PursuerFieldEvader(ScriptedPolicy):
 
     def _setup(self, view: SimView) -> None:
         self._solved_at: int | None = None
-        radius = max(view.capture_radius, 0.5 * view.workspace.cell_size)
+        radius = sink_radius(view.capture_radius, view.workspace.cell_size)
         self.field = HarmonicField(
             view.workspace,
             boundary="neumann",

@@ -324,25 +324,9 @@ class WavePursuer(FieldPursuer):
     * ``"lead"``: descend the field extrapolated ``lead_time`` seconds ahead,
       ``g = -grad (V + T dV/dt)`` (:func:`~agents.controllers.lead_descent`).
 
-    Why ``"gradient"`` is the default: measured on the cluttered map at equal speeds
-    (1 m/s, 60 s, 8 seeds, ``wave_speed=10``, ``damping=2``), the three forms captured the
-    harmonic evader in 6/8, 0/8 and 0/8 episodes (lead with ``T = 1 s``; 1/8 with
-    ``T = 0.3 s``), the random evader in 7/8, 0/8 and 6/8 (``T = 0.3 s``), and a
-    straight-fleeing evader in 5/8, 4/8 and 5/8. The paper's form is faithful and kept;
-    its sign flips make it turn away from an approaching evader.
-
-    Why ``wave_speed=10``, ``damping=12``: ``python scripts/sweep_wave.py`` (same
-    protocol) over ``a`` in {5, 10, 20, 40} m/s and ``gamma`` in {0.5, 2, 8} /s found light
-    damping weakest at every wave speed (0-3/8 captures of a straight-fleeing evader at
-    ``gamma = 0.5``) and ``a = 10, gamma = 8`` best (8/8 against StraightFlee, 5/8 against
-    HarmonicEvader); a second pass at ``a = 10`` (``--wave-speeds 10 --dampings 8 12 20
-    --evaders StraightFlee HarmonicEvader RandomEvader``) gave 8/8, 5/8, 8/8 at
-    ``gamma = 8``, 8/8, 7/8, 8/8 at 12 and 7/8, 5/8, 8/8 at 20. At ``gamma = 8`` the
-    pursuer also lost 2 of 6 slow linear targets in the corridor: far down a corridor the
-    static gradient decays like ``exp(-pi L / w)`` while the corridor guides wave content
-    above its cut-off ``a pi / w`` almost undamped, so the ripples flip the normalised
-    heading; ``gamma = 12`` caught all 12. The better wave pursuer is the more diffusive one
-    (``a^2 / gamma`` about 8 m^2/s).
+    The defaults (``ode="gradient"``, ``wave_speed=10``, ``damping=12``) were chosen by
+    measurement, not taken from the paper, which leaves them open: the protocol and the
+    numbers are in ``docs/tuning.md`` (``python scripts/sweep_wave.py``).
 
     Parameters
     ----------
