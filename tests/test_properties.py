@@ -495,8 +495,8 @@ def test_fields_stay_finite_along_random_target_paths(
 
 
 # =============================================================================
-# Map pictures at every bit depth, and random starts that cannot be placed (issue 15,
-# items 2 and 9). A separate block: its helpers are its own.
+# Map pictures at every bit depth, and random starts that cannot be placed. A separate
+# block: its helpers are its own.
 # =============================================================================
 
 
