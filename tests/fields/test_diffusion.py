@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from jit_marks import jit_only
 from modes import H, continuum_eigenvalue, mode_eigenvalue, mode_setup
 
 from pursuit_env.fields import DiffusionField, HarmonicField
@@ -24,6 +25,7 @@ def test_sine_mode_decays_at_the_discrete_and_continuum_rate():
     assert rate == pytest.approx(D * continuum_eigenvalue(), rel=0.01)
 
 
+@jit_only
 @pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
 def test_maximum_principle_under_a_moving_target(boundary):
     """0 <= V <= C on free cells at every step while the target moves (forward Euler is monotone)."""
@@ -39,6 +41,7 @@ def test_maximum_principle_under_a_moving_target(boundary):
         assert u.min() >= 0.0 and u.max() <= f.C * (1 + 1e-12)
 
 
+@jit_only
 def test_settles_to_the_harmonic_field_after_the_target_stops():
     ws = make_map("rooms")
     f = DiffusionField(ws, diffusivity=20.0).reset([5.0, 5.0])

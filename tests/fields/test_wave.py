@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from jit_marks import jit_only
 from modes import H, continuum_eigenvalue, mode_eigenvalue, mode_setup
 
 from pursuit_env.fields import HarmonicField, WaveField
@@ -62,6 +63,7 @@ def test_no_maximum_principle():
     assert lo < -1e-3  # V = C - U > C somewhere
 
 
+@jit_only
 def test_damped_field_settles_to_harmonic_and_stays_bounded():
     ws = make_map("cluttered")
     rng = np.random.default_rng(0)
