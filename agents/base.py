@@ -20,7 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pursuit_env.kernels import finish_action, finish_actions
+from pursuit_env.motion import finish_action, finish_actions
 from pursuit_env.sim import PursuitSim, SimView
 
 __all__ = ["CopyPlayer", "Policy", "ScriptedPolicy", "as_action", "core_env"]
@@ -28,7 +28,7 @@ __all__ = ["CopyPlayer", "Policy", "ScriptedPolicy", "as_action", "core_env"]
 
 def as_action(policy: object, a: np.ndarray) -> np.ndarray:
     """A policy's output ``a`` ``(2,)`` or ``(B, 2)`` float64 as the action it plays: float32,
-    scaled onto the unit disc where ``|a| > 1`` (:func:`pursuit_env.kernels.finish_action`).
+    scaled onto the unit disc where ``|a| > 1`` (:func:`pursuit_env.motion.finish_action`).
 
     The one output check of every policy, one copy or a batch of them. Raises
     ``FloatingPointError`` naming the policy when a norm is not finite.

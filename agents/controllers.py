@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pursuit_env.kernels import unit_vectors
+from pursuit_env.motion import unit_vectors
 
 __all__ = [
     "beta",

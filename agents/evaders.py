@@ -21,7 +21,7 @@ import numpy as np
 
 from pursuit_env._validate import finite, non_negative, positive
 from pursuit_env.fields import HarmonicField
-from pursuit_env.kernels import min_hypot
+from pursuit_env.motion import min_hypot
 from pursuit_env.sim import SimView, sink_radius
 
 from .base import ScriptedPolicy

@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from pursuit_env import kernels
+from pursuit_env import regions
 from pursuit_env._validate import non_negative, positive
 from pursuit_env.fields import DiffusionField, HarmonicField, PotentialField, WaveField
 from pursuit_env.fields.base import FieldSample
@@ -239,11 +239,10 @@ class FieldPursuerCopies:
     def _reachable(self, pos: np.ndarray, targets: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """``PotentialField.reachable`` of each copy's pursuer, for all copies at once:
         copy ``e``'s targets are the next ``counts[e]`` rows of ``targets``."""
-        ws = self.sim.workspace
         ok = np.empty(pos.shape[0], dtype=bool)
-        kernels.batch_reachable(
+        regions.batch_reachable(
             np.ascontiguousarray(pos), np.ascontiguousarray(targets, dtype=float), counts,
-            ws.occupancy, ws.components, ws.cell_size, ws.width, ws.height, ok,
+            regions.free_space(self.sim.workspace), ok,
         )  # fmt: skip
         return ok
 

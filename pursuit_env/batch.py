@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from . import kernels
+from . import motion
 from ._validate import positive_int
 from .config import EnvConfig
 from .observations import RayCaster, batch_observations, box, observation_size
@@ -119,7 +119,7 @@ class BatchedCopies:
         actions : (B, N, 2) float64 array
             Checked actions (:func:`pursuit_env.step.check_actions`), changed in place:
             rows of agents not :meth:`live` become 0, the others are scaled onto the unit
-            disc (:func:`pursuit_env.kernels.limit_actions`).
+            disc (:func:`pursuit_env.motion.limit_actions`).
         run : (B,) bool array, optional
             The copies that step; the others keep their state. Call :meth:`observe` after.
         live : (B, N) bool array, optional
@@ -140,7 +140,7 @@ class BatchedCopies:
         sim = self.sim
         run = self._every if run is None else np.asarray(run, dtype=bool)
         actions[~(self.live(run) if live is None else live)] = 0.0
-        kernels.limit_actions(actions)
+        motion.limit_actions(actions)
         rew, d_after, after = advance(sim, actions, self._d_nearest, run)
         self._d_nearest[run] = d_after[run]
         truncated = run & (sim.batch_step_count >= self.config.max_cycles)

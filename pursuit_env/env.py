@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from . import kernels
+from . import motion
 from .config import EnvConfig, check_starts
 from .observations import (
     FieldFeatures,
@@ -172,7 +172,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 if type(u) is not np.ndarray or u.dtype.char not in "efd" or u.shape != (2,):
                     return self._checked_actions(actions)
                 out[row[a]] = u
-            if kernels.limit_actions(out[None]):
+            if motion.limit_actions(out[None]):
                 return out
         return self._checked_actions(actions)
 
@@ -194,7 +194,7 @@ class PursuitEvasionEnv(ParallelEnv):
         for i, a in enumerate(self.possible_agents):
             if a in self.agents:  # actions for agents that already left are ignored
                 out[i] = check_actions(f"action of {a}", actions[a], (2,))
-        kernels.limit_actions(out[None])
+        motion.limit_actions(out[None])
         return out
 
     def step(self, actions: Mapping[str, Any]):

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
+from . import motion
 from ._validate import positive_int
 from .config import EnvConfig
-from .kernels import move_and_capture
 from .maps import make_map
+from .motion import move_and_capture
 from .workspace import WALL_MARGIN, Workspace
 
 __all__ = ["PursuitSim", "SimView", "build_workspace", "closest_approach", "sink_radius"]
@@ -47,10 +47,10 @@ def closest_approach(p0: np.ndarray, p1: np.ndarray, e0: np.ndarray, e1: np.ndar
     """Smallest distance between every pursuer and evader while both move linearly.
 
     ``p0, p1``: pursuers' start and end ``(n_p, 2)``; ``e0, e1``: evaders' ``(n_e, 2)``.
-    Returns ``(n_p, n_e)`` (the kernel the step uses, :func:`pursuit_env.kernels.closest_approach`).
+    Returns ``(n_p, n_e)`` (the kernel the step uses, :func:`pursuit_env.motion.closest_approach`).
     """
     args = (np.ascontiguousarray(a, dtype=float).reshape(-1, 2) for a in (p0, p1, e0, e1))
-    return kernels.closest_approach(*args)
+    return motion.closest_approach(*args)
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class PursuitSim:
 
     Every state array has a leading env axis (``(B, N, 2)`` positions and so on) and one
     :meth:`step_batch` moves all copies with the compiled kernel
-    :func:`~pursuit_env.kernels.move_and_capture`, each copy independently of the others.
+    :func:`~pursuit_env.motion.move_and_capture`, each copy independently of the others.
     The single env is the batch of one: :attr:`positions`, :meth:`step`, :meth:`view` and
     the other single-episode names read and write copy 0, so a batch of ``B`` and ``B``
     single sims compute the same numbers by construction.

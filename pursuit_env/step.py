@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from . import kernels
+from . import regions
 from .rewards import step_rewards
 from .sim import PursuitSim
 
@@ -26,7 +26,7 @@ def check_actions(who: str, actions: Any, shape: tuple[int, ...]) -> np.ndarray:
 
     Actions are desired velocities as fractions of the agents' top speeds (a scripted
     heading has norm 1, eq. 39-40; a norm above 1 is scaled back to 1 by the step, see
-    :func:`pursuit_env.kernels.limit_actions`). Accepted: integer or float arrays (and
+    :func:`pursuit_env.motion.limit_actions`). Accepted: integer or float arrays (and
     what ``np.asarray`` makes one of) of exactly ``shape``, every entry finite. Refused:
     bool, complex, strings, objects, another shape, NaN or inf (a long double beyond
     float64 becomes inf and is refused too).
@@ -65,7 +65,7 @@ def advance(
     sim : PursuitSim
     actions : (B, N, 2) array
         Checked (:func:`check_actions`) and scaled onto the unit disc
-        (:func:`pursuit_env.kernels.limit_actions`); zeros for agents that left.
+        (:func:`pursuit_env.motion.limit_actions`); zeros for agents that left.
     d_nearest : (B, n_evaders) array
         Each evader's distance to its nearest active pursuer before the step (for the
         distance shaping of :func:`pursuit_env.rewards.step_rewards`).
@@ -95,13 +95,10 @@ def summaries(sim: PursuitSim) -> tuple[np.ndarray, np.ndarray]:
     """Per copy and agent ``(B, N)``: the distance to the nearest active opponent (inf if
     none) and whether no active opponent shares the agent's free component."""
     pos = sim.batch_positions
-    ws = sim.workspace
     nearest = np.empty(pos.shape[:2])
     no_path = np.empty(pos.shape[:2], dtype=bool)
-    kernels.agent_summaries(
-        pos, sim.batch_active, sim.n_pursuers, ws.occupancy, ws.components,
-        ws.cell_size, ws.width, ws.height, nearest, no_path,
-    )  # fmt: skip
+    space = regions.free_space(sim.workspace)
+    regions.agent_summaries(pos, sim.batch_active, sim.n_pursuers, space, nearest, no_path)
     return nearest, no_path
 
 

@@ -24,8 +24,9 @@ import numpy as np
 from scipy import ndimage
 
 from ._validate import MAX_CELLS, finite, positive
-from .kernels import all_free, clip_moves, components_of
 from .loaders import ascii_rows, check_grid_shape, grey_levels
+from .motion import clip_moves
+from .regions import all_free, components_of, free_space
 from .shapes import Circle, Polygon, Rectangle, Shape
 
 __all__ = [
@@ -337,9 +338,7 @@ class Workspace:
         p = self._as_points(points)
         flat = np.ascontiguousarray(p, dtype=float).reshape(-1, 2)
         out = np.empty(flat.shape[0], dtype=self.components.dtype)
-        components_of(
-            flat, self.occupancy, self.components, self.cell_size, self.width, self.height, out
-        )
+        components_of(flat, free_space(self), out)
         return out.reshape(p.shape[:-1])
 
     @cached_property

@@ -15,7 +15,7 @@ from pursuit_env.fields.operators import disc_weights
 from pursuit_env.maps import make_map
 from pursuit_env.motion import finish_action, finish_actions, min_hypot
 from pursuit_env.observations import batch_observations
-from pursuit_env.regions import agent_summaries, batch_reachable
+from pursuit_env.regions import agent_summaries, batch_reachable, free_space
 from pursuit_env.rewards import step_rewards
 
 # The C library's hypot (the compiled kernels', np.hypot's) is not CPython's math.hypot,
@@ -174,8 +174,7 @@ def test_batch_reachable_equals_the_component_formula():
     pos = rng.uniform(0, [ws.width, ws.height], (counts.size, 2))
     pos[4] = targets[-1]
     out = np.empty(counts.size, dtype=bool)
-    batch_reachable(pos, targets, counts, ws.occupancy, ws.components, ws.cell_size,
-                    ws.width, ws.height, out)  # fmt: skip
+    batch_reachable(pos, targets, counts, free_space(ws), out)
     parts = np.split(targets, np.cumsum(counts)[:-1])
     want = [reference.reachable(ws, pos[e : e + 1], parts[e])[0] for e in range(counts.size)]
     np.testing.assert_array_equal(out, want)
@@ -201,8 +200,7 @@ def test_agent_summaries_equal_the_numpy_formula():
     pos[0, 0] = [-0.5, 3.0]  # outside the map: no component, so no path
     active = rng.random((B, N)) < 0.8
     nearest, no_path = np.empty((B, N)), np.empty((B, N), dtype=bool)
-    agent_summaries(pos, active, n_p, ws.occupancy, ws.components, ws.cell_size, ws.width,
-                    ws.height, nearest, no_path)  # fmt: skip
+    agent_summaries(pos, active, n_p, free_space(ws), nearest, no_path)
     want_nearest, want_no_path = reference.summaries(ws, pos, active, n_p)
     assert nearest.tobytes() == want_nearest.tobytes()
     np.testing.assert_array_equal(no_path, want_no_path)

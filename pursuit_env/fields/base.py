@@ -357,7 +357,7 @@ class PotentialField(ABC):
         out = np.empty(p.shape[:-1], dtype=bool)
         start = _NO_POINT if self._start is None else self._start.reshape(1, 2)
         regions.reachable(
-            np.ascontiguousarray(p).reshape(-1, 2), self.targets, start, ws.occupancy,
-            ws.components, ws.cell_size, ws.width, ws.height, out.reshape(-1),
+            np.ascontiguousarray(p).reshape(-1, 2), self.targets, start,
+            regions.free_space(ws), out.reshape(-1),
         )  # fmt: skip
         return out if out.ndim else out[()]  # one point: a numpy bool, as a reduction gives
