@@ -142,26 +142,29 @@ def _degree_at_overload(degree, i):
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False, inline="always")
-def _updated_cell(uc, ue, uw, un, us, up, degree, a, b, c):
-    """``a U + b U- + c (-A U)`` at one cell, from ``U`` there and at its four neighbours."""
-    lap = ue + uw + un + us - degree * uc
-    return a * uc + b * up + c * lap
+def _updated_cell(u, around, u_minus, degree, abc):
+    """``a U + b U- + c (-A U)`` at one cell: ``U`` there, ``around`` the sum of ``U`` at
+    its four neighbours (east + west + north + south), ``U-`` there, the degree."""
+    a, b, c = abc
+    lap = around - degree * u
+    return a * u + b * u_minus + c * lap
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def _stencil_pass(U, out, pass_degree, nx, a, b, c):
+def _stencil_pass(U, out, pass_degree, nx, abc):
     """``out = a U + b out + c (-A U)`` over rows 1 .. ny-2, all cells (off the unknowns the
-    result is discarded). Shifted slices, so the loop vectorises."""
+    result is discarded), ``abc = (a, b, c)``. Shifted slices, so the loop vectorises."""
     size = U.size
     uc, ue, uw = U[nx : size - nx], U[nx + 1 : size - nx + 1], U[nx - 1 : size - nx - 1]
     un, us, oc = U[2 * nx :], U[: size - 2 * nx], out[nx : size - nx]
     dk = _degree_rows(pass_degree, nx, size)
     for i in range(uc.size):
-        oc[i] = _updated_cell(uc[i], ue[i], uw[i], un[i], us[i], oc[i], _degree_at(dk, i), a, b, c)
+        around = ue[i] + uw[i] + un[i] + us[i]
+        oc[i] = _updated_cell(uc[i], around, oc[i], _degree_at(dk, i), abc)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def _stencil_pass_into(U, prev, out, pass_degree, nx, a, b, c):
+def _stencil_pass_into(U, prev, out, pass_degree, nx, abc):
     """:func:`_stencil_pass` with ``U-`` read from ``prev`` and the result written to a
     third array ``out``. (One function with ``prev is out`` would not vectorise: the
     compiler's overlap check sends aliased arrays down its scalar loop.)"""
@@ -171,7 +174,8 @@ def _stencil_pass_into(U, prev, out, pass_degree, nx, a, b, c):
     pc, oc = prev[nx : size - nx], out[nx : size - nx]
     dk = _degree_rows(pass_degree, nx, size)
     for i in range(uc.size):
-        oc[i] = _updated_cell(uc[i], ue[i], uw[i], un[i], us[i], pc[i], _degree_at(dk, i), a, b, c)
+        around = ue[i] + uw[i] + un[i] + us[i]
+        oc[i] = _updated_cell(uc[i], around, pc[i], _degree_at(dk, i), abc)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -202,6 +206,7 @@ def explicit_substeps(U, U_old, spare, stencil, plan, sink):
     """
     off, degree, pass_degree, nx = stencil
     n, a, b, c = plan
+    abc = (a, b, c)
     disc, w, C = sink
     m = disc.size
     keep = np.empty(m)
@@ -210,10 +215,10 @@ def explicit_substeps(U, U_old, spare, stencil, plan, sink):
         for k in range(m):
             keep[k] = U[disc[k]]
         if s == 1 and spare.size:
-            _stencil_pass_into(U, U_old, spare, pass_degree, nx, a, b, c)
+            _stencil_pass_into(U, U_old, spare, pass_degree, nx, abc)
             U, U_old = spare, U
         else:
-            _stencil_pass(U, U_old, pass_degree, nx, a, b, c)
+            _stencil_pass(U, U_old, pass_degree, nx, abc)
             U, U_old = U_old, U
         for k in range(off.size):
             U[off[k]] = 0.0
