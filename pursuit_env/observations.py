@@ -46,6 +46,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .motion import unit_vectors
+from .sim import sink_radius
 
 if TYPE_CHECKING:
     from .sim import PursuitSim
@@ -283,7 +284,7 @@ class FieldFeatures:
     def __init__(self, sim: PursuitSim) -> None:
         from .fields import HarmonicField
 
-        radius = max(sim.config.capture_radius, 0.5 * sim.workspace.cell_size)
+        radius = sink_radius(sim.config.capture_radius, sim.workspace.cell_size)
         self.sim = sim
         self.fields = [HarmonicField(sim.workspace, target_radius=radius) for _ in range(2)]
 
