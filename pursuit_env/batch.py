@@ -29,9 +29,8 @@ from . import motion
 from ._validate import positive_int
 from .config import EnvConfig
 from .observations import RayCaster, batch_observations, box, observation_size
-from .rewards import nearest_pursuer_distance
 from .sim import PursuitSim, build_workspace
-from .step import advance, agent_infos
+from .step import advance, agent_infos, summaries
 
 __all__ = ["BatchedCopies"]
 
@@ -92,9 +91,7 @@ class BatchedCopies:
         self.sim.reset(self.sim.sample_starts(rng, starts), env=e)
         self.gone[e] = False
         n_p = self.sim.n_pursuers
-        self._d_nearest[e] = nearest_pursuer_distance(
-            self.sim.batch_distances()[e], self.sim.batch_active[e, :n_p]
-        )
+        self._d_nearest[e] = summaries(self.sim)[0][e, n_p:]
 
     def observe(self) -> np.ndarray:
         """Every agent's observation ``(B, N, obs)`` float32 (kept in :attr:`obs`)."""

@@ -21,9 +21,8 @@ from .observations import (
     state,
     state_size,
 )
-from .rewards import nearest_pursuer_distance
 from .sim import PursuitSim, SimView, build_workspace, sink_radius
-from .step import advance, agent_infos, check_actions
+from .step import advance, agent_infos, check_actions, summaries
 
 __all__ = ["PursuitEvasionEnv"]
 
@@ -137,9 +136,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self.sim.reset(self.sim.sample_starts(self._rng, starts))
         self._view = None
         self.agents = list(self.possible_agents)
-        self._d_nearest = nearest_pursuer_distance(
-            self.sim.distances(), self.sim.active[: self.sim.n_pursuers]
-        )
+        self._d_nearest = summaries(self.sim)[0][0, self.sim.n_pursuers :]
         if self.render_mode is not None:  # trails are recorded from the first step
             from .render import FrameRenderer
 

@@ -21,7 +21,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .config import EnvConfig
 
-__all__ = ["RewardRules", "nearest_pursuer_distance", "step_rewards"]
+__all__ = ["RewardRules", "step_rewards"]
 
 
 class RewardRules(NamedTuple):
@@ -32,16 +32,6 @@ class RewardRules(NamedTuple):
     capture_penalty: float
     distance_shaping: float
     n_pursuers: int
-
-
-def nearest_pursuer_distance(distances: np.ndarray, pursuer_active: np.ndarray) -> np.ndarray:
-    """Per evader, the distance to the nearest active pursuer (inf if none).
-
-    ``distances`` ``(..., n_pursuers, n_evaders)``, ``pursuer_active`` ``(..., n_pursuers)``:
-    leading axes are envs of a batch.
-    """
-    d = np.where(pursuer_active[..., :, None], distances, np.inf)
-    return d.min(axis=-2)
 
 
 def step_rewards(

@@ -85,8 +85,7 @@ def advance(
     uncaptured_before = sim.batch_active[:, n_p:] & ~sim.batch_captured
     newly = sim.step_batch(actions, run)
     after = summaries(sim)
-    # an evader's nearest opponent is its nearest active pursuer: the same distances as
-    # nearest_pursuer_distance(sim.batch_distances(), ...), bit for bit
+    # an evader's nearest opponent is its nearest active pursuer
     d_after = after[0][:, n_p:]
     return step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after), d_after, after
 
