@@ -102,10 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.steps < 1 or args.warmup < 0:
         ap.error(f"--steps must be >= 1 and --warmup >= 0, got {args.steps} and {args.warmup}")
     totals: dict[str, float] = defaultdict(float)
+    # Compile, factorise and solve the first paths BEFORE the timers go in: a kernel that
+    # compiles while its callees are wrapped would find a Python function where it needs a
+    # compiled one (and fail to compile). Compiled kernels keep calling each other directly.
+    play(max(args.warmup, 1), args.pursuer, args.evader, seed=0)
     wrapped = time_kernels(totals)
     try:
-        play(args.warmup, args.pursuer, args.evader, seed=0)  # compile, factorise, first paths
-        totals.clear()
         elapsed = play(args.steps, args.pursuer, args.evader, seed=1000)
     finally:
         restore(wrapped)

@@ -95,6 +95,21 @@ def test_profile_step_splits_the_step_into_kernels_and_python(capsys):
     assert run_script("profile_step", ["--steps", "0"]) == 2
 
 
+def test_profile_step_runs_where_nothing_is_compiled_yet(tmp_path):
+    """With an empty numba cache every kernel compiles during the run: the timers go in only
+    after the warm-up, or a kernel compiling with its callees wrapped fails to type."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    cmd = [sys.executable, str(ROOT / "scripts" / "profile_step.py"), "--steps", "20",
+           "--warmup", "3"]  # fmt: skip
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "us per env step" in done.stdout
+
+
 def test_readme_quick_start_matches_ci():
     """The README's test command is the one .ci/run runs, after the same set-up."""
     readme = (ROOT / "README.md").read_text()
