@@ -29,6 +29,7 @@ from .base import FieldSample, PotentialField, _combine, _stencil
 from .harmonic import HarmonicField
 from .operators import Boundary, _disc_weights, batch_disc_weights
 from .substeps import (
+    NOW,
     DiscSinks,
     SubstepPlan,
     batch_substeps,
@@ -201,7 +202,7 @@ class TimeSteppedField(PotentialField):
 
     @property
     def _U(self) -> np.ndarray:
-        return self._grids[0, self._level_grid[0, 0]].reshape(self.workspace.shape)
+        return self._grids[0, self._level_grid[0, NOW]].reshape(self.workspace.shape)
 
     def _reset(self) -> None:
         self._start_copy(0, self.targets, self._start)
