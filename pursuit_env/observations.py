@@ -116,12 +116,13 @@ class ObservationLayout:
 
     @property
     def size(self) -> int:
-        return self.field_features.stop
+        return observation_size(self.n_agents, self.n_rays, self.field)
 
 
 def observation_size(n_agents: int, n_rays: int, field: bool = False) -> int:
-    """Length of one observation: :attr:`ObservationLayout.size`."""
-    return ObservationLayout(n_agents, n_rays, field).size
+    """Length of one observation (:attr:`ObservationLayout.size`, without making one: the
+    env asks at every step)."""
+    return SLOTS + SLOT_SIZE * n_agents + n_rays + (FIELD_SIZE if field else 0)
 
 
 def box(size: int) -> spaces.Box:

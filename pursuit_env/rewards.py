@@ -23,6 +23,8 @@ if TYPE_CHECKING:
 
 __all__ = ["RewardRules", "step_rewards"]
 
+_BOOL = np.dtype(bool)
+
 
 class RewardRules(NamedTuple):
     """The configuration's reward terms (the kernel takes the plain tuple of them)."""
@@ -48,19 +50,23 @@ def step_rewards(
     pursuer before and after the step. Leading axes are envs of a batch, each computed
     alone.
     """
-    flags = [np.asarray(uncaptured_before, dtype=bool), np.asarray(newly_captured, dtype=bool)]
-    arrays = flags + [np.asarray(d_before, dtype=float), np.asarray(d_after, dtype=float)]
-    shape = arrays[0].shape
-    if len(shape) != 2 or any(a.shape != shape for a in arrays):  # not the env's (B, n_e)
-        shape = np.broadcast_shapes(*(a.shape for a in arrays))
-        arrays = [np.broadcast_to(a, shape).reshape(-1, shape[-1]) for a in arrays]
-    out = np.empty((arrays[0].shape[0], cfg.n_pursuers + shape[-1]))
+    unc, newly = uncaptured_before, newly_captured
+    if getattr(unc, "dtype", None) is not _BOOL or getattr(newly, "dtype", None) is not _BOOL:
+        unc, newly = np.asarray(unc, dtype=bool), np.asarray(newly, dtype=bool)
+    d0, d1 = np.asarray(d_before, dtype=float), np.asarray(d_after, dtype=float)
+    shape = unc.shape
+    if not (unc.ndim == 2 and newly.shape == d0.shape == d1.shape == shape):  # not (B, n_e)
+        shape = np.broadcast_shapes(unc.shape, newly.shape, d0.shape, d1.shape)
+        unc, newly, d0, d1 = (
+            np.broadcast_to(a, shape).reshape(-1, shape[-1]) for a in (unc, newly, d0, d1)
+        )
+    out = np.empty((unc.shape[0], cfg.n_pursuers + shape[-1]))
     rules = (
         cfg.reward_alive * cfg.dt, float(cfg.capture_penalty), float(cfg.distance_shaping),
         cfg.n_pursuers,
     )  # a RewardRules, plain  # fmt: skip
-    _step_rewards(*arrays, rules, out)
-    return out.reshape(shape[:-1] + out.shape[-1:])
+    _step_rewards(unc, newly, d0, d1, rules, out)
+    return out if len(shape) == 2 else out.reshape(shape[:-1] + out.shape[-1:])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -127,7 +133,6 @@ def _step_rewards(uncaptured, newly, d_before, d_after, rules, out):
     :func:`pursuit_env.reference.step_rewards` gives the same bits."""
     alive_dt, penalty, shaping, n_pursuers = rules
     B, n_e = uncaptured.shape
-    r = np.empty(n_e)
     for b in range(B):
         for e in range(n_e):
             alive = 1.0 if uncaptured[b, e] else 0.0
@@ -137,8 +142,7 @@ def _step_rewards(uncaptured, newly, d_before, d_after, rules, out):
                 if math.isfinite(d_before[b, e]) and math.isfinite(d_after[b, e]):
                     change = d_after[b, e] - d_before[b, e]
                 re = re + shaping * change * alive
-            r[e] = re
             out[b, n_pursuers + e] = re
-        share = -(0.0 + _pairwise_sum(r)) / n_pursuers
+        share = -(0.0 + _pairwise_sum(out[b, n_pursuers:])) / n_pursuers
         for p in range(n_pursuers):
             out[b, p] = share

@@ -44,11 +44,7 @@ from ..workspace import Workspace
 from .base import PotentialField
 from .green import GreenCache
 from .ldl import LDLFactor
-from .operators import (
-    Boundary,
-    FreeCells,
-    laplacian,
-)
+from .operators import Boundary, FreeCells, _disc_weights, laplacian
 
 __all__ = ["HarmonicField", "operator_cache_info"]
 
@@ -208,6 +204,14 @@ def _rim_unknowns(flat, w, nx, index):
     return ids, weights
 
 
+@numba.njit(cache=True, nogil=True)
+def _rim_of_targets(centres, radius, h, unknown, index):
+    """:func:`~pursuit_env.fields.operators.disc_weights` of the discs at ``centres``
+    ``(k, 2)`` over the cells ``unknown``, then :func:`_rim_unknowns`, in one call."""
+    flat, w = _disc_weights(centres, radius, h, unknown)
+    return _rim_unknowns(flat, w, unknown.shape[1], index)
+
+
 class HarmonicField(PotentialField):
     """Quasi-stationary harmonic potential: ``lap V = 0`` re-solved at every step (eq. 36).
 
@@ -279,8 +283,11 @@ class HarmonicField(PotentialField):
 
     def _solve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         op = self.operator
-        flat, w = self._sink(op.unknown)
-        ids, w = _rim_unknowns(flat, w, self.workspace.shape[1], op.cells.index.ravel())
+        ids, w = _rim_of_targets(
+            np.ascontiguousarray(self.targets, dtype=float).reshape(-1, 2),
+            float(self.target_radius), self.workspace.cell_size, op.unknown,
+            op.cells.index.ravel(),
+        )  # fmt: skip
         if ids.size == 0:  # every target outside the unknowns (BVP-2, other component)
             return ids, np.zeros(0), np.zeros(op.cells.n)
         y, x = op.cache.capacitance(ids, w, KAPPA, self.C)

@@ -27,13 +27,14 @@ from .._validate import positive, positive_int
 from ..workspace import Workspace
 from .base import FieldSample, PotentialField, _combine, _stencil
 from .harmonic import HarmonicField
-from .operators import Boundary, _disc_weights, batch_disc_weights
+from .operators import Boundary, batch_disc_weights
 from .substeps import (
     NOW,
     DiscSinks,
     SubstepPlan,
     batch_substeps,
     gather_levels,
+    one_copy_substeps,
     probe_levels,
     stencil_of,
 )
@@ -197,8 +198,6 @@ class TimeSteppedField(PotentialField):
         self._grids = np.zeros((batch, 3, n))  # three grids per copy (see batch_substeps)
         # per copy, the grid of each level: U now, U-, U before the step (see batch_substeps)
         self._level_grid = np.tile(np.arange(3, dtype=np.int64), (batch, 1))
-        self._one_disc_ptr = np.zeros(2, dtype=np.int64)  # one copy's disc: [0, cells]
-        self._one_runs = np.ones(1, dtype=bool)  # the one copy runs
 
     @property
     def _U(self) -> np.ndarray:
@@ -240,17 +239,13 @@ class TimeSteppedField(PotentialField):
 
     def _step(self, dt: float) -> None:
         if self._grids.shape[0] == 1:  # one copy: no batch bookkeeping, the plan kept per dt
-            plan = self._plan(dt)
-            cells, weights = _disc_weights(
+            targets = (
                 np.ascontiguousarray(self.targets, dtype=float).reshape(-1, 2),
                 float(self.target_radius), self.workspace.cell_size, self._unknown,
-            )  # fmt: skip
-            ptr = self._one_disc_ptr
-            ptr[1] = cells.size
-            batch_substeps(
-                self._grids, self._level_grid, self._one_runs, self._stencil, tuple(plan),
-                (ptr, cells, weights, float(self.C)),  # a DiscSinks, plain
-            )  # fmt: skip
+                float(self.C),
+            )  # a TargetDiscs, plain  # fmt: skip
+            plan = tuple(self._plan(dt))
+            one_copy_substeps(self._grids, self._level_grid, self._stencil, plan, targets)
             return
         cells, weights = self._sink(self._unknown)  # several copies: step copy 0 alone
         B = self._grids.shape[0]

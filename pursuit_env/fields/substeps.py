@@ -32,6 +32,7 @@ from numba.extending import overload
 
 from .base import _probe_combine, _stencil
 from .harmonic import KAPPA
+from .operators import _disc_weights
 
 __all__ = [
     "BEFORE_STEP",
@@ -41,9 +42,11 @@ __all__ = [
     "DiscSinks",
     "Stencil",
     "SubstepPlan",
+    "TargetDiscs",
     "batch_substeps",
     "explicit_substeps",
     "gather_levels",
+    "one_copy_substeps",
     "probe_levels",
     "stencil_of",
 ]
@@ -95,6 +98,20 @@ class DiscSinks(NamedTuple):
     ptr: np.ndarray
     cells: np.ndarray
     weights: np.ndarray
+    C: float
+
+
+class TargetDiscs(NamedTuple):
+    """One copy's targets, before their discs are laid on the grid
+    (:func:`~pursuit_env.fields.operators.disc_weights`)."""
+
+    #: ``(k, 2)`` disc centres in metres.
+    centres: np.ndarray
+    radius: float
+    #: Cell size in metres.
+    h: float
+    #: ``(ny, nx)`` bool: the cells that may carry weight (the unknowns).
+    eligible: np.ndarray
     C: float
 
 
@@ -261,6 +278,17 @@ def batch_substeps(grids, level_grid, run, stencil, plan, sinks):
         else:
             level_grid[e, NOW], level_grid[e, PREVIOUS] = um, spare
         level_grid[e, BEFORE_STEP] = u
+
+
+@numba.njit(cache=True, nogil=True)
+def one_copy_substeps(grids, level_grid, stencil, plan, targets):
+    """:func:`batch_substeps` of a batch of one copy (``grids`` ``(1, 3, ny * nx)``), its
+    disc laid from :class:`TargetDiscs` ``targets`` in the same call."""
+    centres, radius, h, eligible, C = targets
+    cells, weights = _disc_weights(centres, radius, h, eligible)
+    ptr = np.array([0, cells.size], dtype=np.int64)
+    batch_substeps(grids, level_grid, np.ones(1, dtype=np.bool_), stencil, plan,
+                   (ptr, cells, weights, C))  # fmt: skip
 
 
 @numba.njit(cache=True, nogil=True)
