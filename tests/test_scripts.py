@@ -84,12 +84,12 @@ def test_profile_step_splits_the_step_into_kernels_and_python(capsys):
     from pursuit_env.fields import stepping
 
     assert run_script("profile_step", ["--steps", "60", "--warmup", "20"]) == 0
-    assert isinstance(stepping.batch_substeps, numba.core.registry.CPUDispatcher)  # restored
+    assert isinstance(stepping.one_copy_substeps, numba.core.registry.CPUDispatcher)  # restored
     out = capsys.readouterr().out
     total = float(re.search(r": ([\d.]+) us per env step", out).group(1))
     rows = {ln.split("|")[1].strip(): float(ln.split("|")[2]) for ln in out.splitlines()
             if ln.startswith("| ") and not ln.startswith("| part")}  # fmt: skip
-    assert "kernel `batch_substeps`" in rows  # the wave field's substeps were timed
+    assert "kernel `one_copy_substeps`" in rows  # the wave field's substeps were timed
     assert rows["Python and numpy"] > 0
     assert abs(sum(rows.values()) - total) <= 0.02 * total + 1.0  # the parts add up
     assert run_script("profile_step", ["--steps", "0"]) == 2
