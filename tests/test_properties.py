@@ -229,7 +229,7 @@ def check_step(env, before: dict, live: list[str], out) -> None:
     """All invariants of one parallel ``step``; ``before`` is the sim state before it."""
     obs, rew, term, trunc, infos = out
     sim, cfg, ws = env.sim, env.config, env.workspace
-    np_ = sim.n_pursuers
+    n_p = sim.n_pursuers
     old, new = before["positions"], sim.positions
     # -- motion: free, bounded by top speed, inactive agents still
     assert ws.is_free(new).all(), new
@@ -246,12 +246,12 @@ def check_step(env, before: dict, live: list[str], out) -> None:
     assert np.isfinite(r).all(), rew
     assert abs(r.sum()) <= 1e-9 * max(1.0, np.abs(r).sum()), rew
     # -- captures against distances
-    act_p, act_e = before["active"][:np_], before["active"][np_:]
+    act_p, act_e = before["active"][:n_p], before["active"][n_p:]
     pair_on = act_p[:, None] & act_e[None, :]
     newly = sim.captured & ~before["captured"]
-    closest = closest_approach(old[:np_], new[:np_], old[np_:], new[np_:])
-    sampled = segment_min_distance(old[:np_], new[:np_], old[np_:], new[np_:])
-    end = np.linalg.norm(new[None, np_:] - new[:np_, None], axis=-1)
+    closest = closest_approach(old[:n_p], new[:n_p], old[n_p:], new[n_p:])
+    sampled = segment_min_distance(old[:n_p], new[:n_p], old[n_p:], new[n_p:])
+    end = np.linalg.norm(new[None, n_p:] - new[:n_p, None], axis=-1)
     rc = cfg.capture_radius
     for j in range(sim.n_evaders):
         on = pair_on[:, j]
@@ -266,7 +266,7 @@ def check_step(env, before: dict, live: list[str], out) -> None:
     # -- episode end
     if cfg.terminate_on_capture:
         for j in np.flatnonzero(newly):
-            assert term[env.possible_agents[np_ + j]] is True
+            assert term[env.possible_agents[n_p + j]] is True
     assert all(t == (sim.step_count >= cfg.max_cycles) for t in trunc.values())
     assert set(env.agents) <= set(live)
 
@@ -365,22 +365,22 @@ def test_rewards_sum_to_zero_every_step(cfg, seed, action_seed, shaping):
     env = make_env(cfg)
     rng = np.random.default_rng(action_seed)
     reset_or_reject(env, seed)
-    np_ = env.sim.n_pursuers
+    n_p = env.sim.n_pursuers
     d_before = None
     while env.agents:
         live = list(env.agents)
         before = snapshot(env)
-        d_before = np.where(before["active"][:np_, None], env.sim.distances(), np.inf).min(axis=0)
+        d_before = np.where(before["active"][:n_p, None], env.sim.distances(), np.inf).min(axis=0)
         out = env.step(draw_actions(rng, live, 1.5, "uniform"))
         check_step(env, before, live, out)
         rew = out[1]
-        d_after = np.where(env.sim.active[:np_, None], env.sim.distances(), np.inf).min(axis=0)
+        d_after = np.where(env.sim.active[:n_p, None], env.sim.distances(), np.inf).min(axis=0)
         newly = env.sim.captured & ~before["captured"]
         for j in range(env.sim.n_evaders):
-            a = env.possible_agents[np_ + j]
+            a = env.possible_agents[n_p + j]
             if a not in rew:
                 continue
-            alive = before["active"][np_ + j] and not before["captured"][j]
+            alive = before["active"][n_p + j] and not before["captured"][j]
             want = cfg["reward_alive"] * cfg["dt"] * alive - cfg["capture_penalty"] * newly[j]
             if shaping and alive and np.isfinite(d_before[j]) and np.isfinite(d_after[j]):
                 want += shaping * (d_after[j] - d_before[j])

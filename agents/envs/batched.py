@@ -117,7 +117,7 @@ class LearnerCopies:
         """One step of the copies with ``run`` (default all), the learner playing
         ``actions`` ``(B, 2)``: ``(rewards, terminated, truncated, infos)``, with zeros,
         False and the current infos for the others. Call :meth:`observe` after."""
-        core, li = self.core, self.learner_row
+        core, learner = self.core, self.learner_row
         B = self.num_envs
         a = check_actions("actions", actions, (B, 2))
         run = self._every if run is None else np.asarray(run, dtype=bool)
@@ -125,10 +125,10 @@ class LearnerCopies:
         u = np.zeros((B, len(self.possible_agents), 2))
         for i, player in self._rows:
             u[:, i] = player.act(core.obs[:, i], live[:, i])
-        u[:, li] = a
+        u[:, learner] = a
         rewards, terminated, truncated, after = core.step(u, run, live)
-        infos = [row[0] for row in core.infos(agents=(li,), after=after)]
-        return rewards[:, li].copy(), terminated[:, li].copy(), truncated, infos
+        infos = [row[0] for row in core.infos(agents=(learner,), after=after)]
+        return rewards[:, learner].copy(), terminated[:, learner].copy(), truncated, infos
 
 
 class BatchedPursuitVectorEnv(gymnasium.vector.VectorEnv):
