@@ -33,7 +33,10 @@ from pursuit_env.cli import ArgsParser, arg
 @dataclass(frozen=True)
 class Args:
     steps: int = arg(3000, help="timed env steps")
-    warmup: int = arg(300, help="untimed steps first")
+    warmup: int = arg(
+        300,
+        help="untimed steps first (at least 1 is played: every kernel compiles before the timers go in)",
+    )
     pursuer: str = arg("WavePursuer", help="policy spec")
     evader: str = arg("HarmonicEvader", help="policy spec")
 
