@@ -266,12 +266,22 @@ class SeededEval(EvalCallback):
 
 
 def make_env(env_id: str, kwargs: dict[str, Any], seed: int | None = None):
-    """A thunk building one monitored-by-VecMonitor env (seeding is done by the VecEnv)."""
+    """A thunk building one monitored-by-VecMonitor env (seeding is done by the VecEnv).
+
+    Run in a ``SubprocVecEnv`` worker, the thunk makes that worker ignore SIGINT: Ctrl-C in
+    a terminal reaches the whole process group, and it is the parent's to handle (it saves
+    the model, then closes the workers), not a traceback in each worker.
+    """
 
     def thunk():
+        import multiprocessing
+
         import gymnasium
 
         import pursuit_env  # noqa: F401 - registers the ids in a fresh worker process
+
+        if multiprocessing.parent_process() is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
         env = gymnasium.make(env_id, **kwargs)
         if seed is not None:

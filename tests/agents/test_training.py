@@ -17,6 +17,7 @@ from agents.training import (  # noqa: E402 - needs stable-baselines3
     capture_rule,
     deferred_interrupt,
     describe_env,
+    make_env,
     make_venv,
     save_model,
 )
@@ -110,3 +111,25 @@ def test_describe_env_and_the_vec_envs():
             assert venv.reset().shape == ((2 if batched else 1), 24)
         finally:
             venv.close()
+
+
+def _sigint_handler_after_thunk(conn) -> None:
+    make_env("PursuitEnv/Evade-v0", OPEN)()
+    conn.send(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)
+
+
+def test_env_workers_ignore_ctrl_c_and_the_parent_keeps_it():
+    """Ctrl-C reaches the whole process group; only the parent may handle it (issue 15)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_sigint_handler_after_thunk, args=(child,))
+    proc.start()
+    try:
+        assert parent.recv() is True  # the worker ignores SIGINT
+    finally:
+        proc.join(timeout=60)
+    before = signal.getsignal(signal.SIGINT)
+    make_env("PursuitEnv/Evade-v0", OPEN)()  # in this process (a DummyVecEnv): untouched
+    assert signal.getsignal(signal.SIGINT) is before
