@@ -12,13 +12,17 @@ from pursuit_env.analysis import (
     bootstrap_mean_ci,
     closing_step,
     curvature_drop_correlation,
+    format_contrast,
     format_mean_ci,
     format_rate,
     fraction_within,
     late_evader_spread,
     late_mean_distance,
+    lock_fraction,
     max_distance_after_closing,
+    paired_contrast,
     path_curvature,
+    post_closing_quantile,
     relative_distance,
     time_in_box,
     wilson_interval,
@@ -61,6 +65,20 @@ def test_lock_metrics():
     assert fraction_within(ep, 1.5) == pytest.approx(3 / 7)
     assert fraction_within(ep, 1.5, after=0.35) == pytest.approx(2 / 3)  # 1.2, 1.6, 1.0
     assert late_mean_distance(ep) == pytest.approx(np.mean([1.4, 1.2, 1.6, 1.0]))
+
+
+def test_robust_lock_metrics_count_time_from_the_first_closing():
+    d = np.array([5, 4, 3, 1.4, 1.2, 1.6, 1.0, 1.5])
+    ep = episode(np.zeros((8, 2)), d)
+    assert lock_fraction(ep) == pytest.approx(4 / 5)  # 1.4, 1.2, 1.0, 1.5 of 5 post-closing
+    assert lock_fraction(ep, radius=1.0) == pytest.approx(0.5)  # from the 1.0 step: 1.0, 1.5
+    assert post_closing_quantile(ep, 1.0) == pytest.approx(1.6)
+    assert post_closing_quantile(ep, 0.5) == pytest.approx(1.4)
+    never = episode(np.zeros((3, 2)), np.array([5.0, 4, 3]))
+    assert lock_fraction(never) == 0.0
+    assert post_closing_quantile(never, 0.5) == pytest.approx(4.0)  # the whole episode's
+    with_gap = episode(np.zeros((4, 2)), np.array([1.0, np.nan, 2.0, 1.0]))
+    assert lock_fraction(with_gap) == pytest.approx(2 / 3)  # the NaN step does not count
 
 
 def test_late_evader_spread_is_the_rms_distance_from_the_late_mean_position():
@@ -131,3 +149,23 @@ def test_formats():
     assert format_mean_ci((1.234, 1.0, 1.5)) == "1.23 [1.00, 1.50]"
     assert format_mean_ci((1.234, 1.0, 1.5), unit=" m", digits=1) == "1.2 m [1.0, 1.5]"
     assert format_mean_ci((math.nan, math.nan, math.nan)) == "-"
+
+
+def test_paired_contrast_is_a_wilcoxon_on_matched_seeds():
+    a = np.arange(10, dtype=float) + 1.0
+    b = np.zeros(10)
+    c = paired_contrast(a, b, alternative="greater")
+    assert c.mean == pytest.approx(5.5) and c.low < 5.5 < c.high and c.n == 10
+    assert c.p == pytest.approx(2.0**-10)  # exact: all ten ranks positive
+    assert paired_contrast(a, b, alternative="less").p > 0.99
+    assert paired_contrast(b, b).p == 1.0  # no difference at all: no evidence
+    # Pairs with a non-finite side are dropped, pair by pair.
+    d = paired_contrast([1.0, math.nan, 3.0], [0.0, 1.0, math.inf])
+    assert d.n == 1 and d.mean == 1.0 and math.isnan(d.p)
+    assert paired_contrast(a, b) == c  # seeded
+    with pytest.raises(ValueError, match="differ in length"):
+        paired_contrast([1.0], [1.0, 2.0])
+    empty = paired_contrast([math.nan], [1.0])
+    assert empty.n == 0 and math.isnan(empty.mean)
+    assert format_contrast(c).endswith("p = 0.00098 (n = 10)")
+    assert format_contrast(empty) == "- (n = 0)"

@@ -27,8 +27,10 @@ __all__ = [
     "fraction_within",
     "late_evader_spread",
     "late_mean_distance",
+    "lock_fraction",
     "max_distance_after_closing",
     "path_curvature",
+    "post_closing_quantile",
     "relative_distance",
     "time_in_box",
     "x_reversals_in_box",
@@ -61,6 +63,35 @@ def max_distance_after_closing(ep: Episode, radius: float = LOCK_RADIUS) -> floa
     """
     k = closing_step(ep, radius)
     return math.inf if k is None else float(np.nanmax(relative_distance(ep)[k:]))
+
+
+def lock_fraction(ep: Episode, radius: float = LOCK_RADIUS) -> float:
+    """The fraction of the steps from the :func:`closing_step` on with the distance <= ``radius``.
+
+    A robust form of "it stays within ``radius`` after it closes in" (Fig. 17): one
+    excursion of a few centimetres above the radius costs its duration, not the verdict.
+    0 when the pursuer never closes in. Steps where either agent has left the episode
+    (a NaN distance) do not count.
+    """
+    k = closing_step(ep, radius)
+    if k is None:
+        return 0.0
+    d = relative_distance(ep)[k:]
+    d = d[np.isfinite(d)]
+    return float(np.mean(d <= radius)) if d.size else 0.0
+
+
+def post_closing_quantile(ep: Episode, q: float = 0.95, radius: float = LOCK_RADIUS) -> float:
+    """The ``q`` quantile of the distance from the :func:`closing_step` on, in metres.
+
+    When the pursuer never closes in, the quantile of the whole episode's distance (then
+    above ``radius`` by construction), so the number stays finite and ranks such an
+    episode behind every one that closed in and stayed. NaN without a recorded distance.
+    """
+    k = closing_step(ep, radius)
+    d = relative_distance(ep)[0 if k is None else k :]
+    d = d[np.isfinite(d)]
+    return float(np.quantile(d, q)) if d.size else math.nan
 
 
 def fraction_within(ep: Episode, radius: float, after: float = 0.0) -> float:

@@ -3,16 +3,27 @@
 The benchmark and the paper's reproduction report a capture rate ``k / n`` with its Wilson
 score interval, and a mean over seeds with a percentile-bootstrap interval; both are 95%
 intervals and are printed the same way by :func:`format_rate` and :func:`format_mean_ci`.
+Two policies played on the same seeds are compared by :func:`paired_contrast`: the mean
+per-seed difference with a paired-bootstrap interval and a Wilcoxon signed-rank test.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import Literal, NamedTuple
 
 import numpy as np
 
-__all__ = ["bootstrap_mean_ci", "format_mean_ci", "format_rate", "wilson_interval"]
+__all__ = [
+    "PairedContrast",
+    "bootstrap_mean_ci",
+    "format_contrast",
+    "format_mean_ci",
+    "format_rate",
+    "paired_contrast",
+    "wilson_interval",
+]
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -79,3 +90,67 @@ def format_rate(k: int, n: int) -> str:
     """``"7/10 [0.40, 0.89]"``: ``k`` of ``n`` with the :func:`wilson_interval`."""
     lo, hi = wilson_interval(k, n)
     return f"{k}/{n} [{lo:.2f}, {hi:.2f}]"
+
+
+class PairedContrast(NamedTuple):
+    """``a - b`` over matched seeds (:func:`paired_contrast`)."""
+
+    #: Mean of the per-seed differences ``a_i - b_i``.
+    mean: float
+    #: Paired-bootstrap 95% interval of that mean (seeds resampled together).
+    low: float
+    high: float
+    #: Wilcoxon signed-rank p-value in the stated direction (1.0: all differences zero).
+    p: float
+    #: Pairs with both values finite.
+    n: int
+    #: The alternative tested: "greater" (a > b), "less" (a < b) or "two-sided".
+    alternative: str
+
+
+def paired_contrast(
+    a: Iterable[float],
+    b: Iterable[float],
+    alternative: Literal["greater", "less", "two-sided"] = "greater",
+    seed: int = 0,
+    n_boot: int = 2000,
+) -> PairedContrast:
+    """Compare ``a`` and ``b``, one value per seed in the same seed order.
+
+    The mean difference ``a - b`` with a percentile paired-bootstrap 95% interval (the
+    seeds are resampled, each keeping its pair), and ``scipy.stats.wilcoxon`` on the
+    differences with ``zero_method="wilcox"`` (zero differences are dropped). Pairs
+    where either value is not finite are dropped first.
+
+    Returns
+    -------
+    PairedContrast
+        ``p = 1.0`` when every difference is zero (no evidence either way); all NaN but
+        ``n`` without a finite pair; ``p`` NaN with a single pair.
+    """
+    x, y = np.asarray(list(a), dtype=float), np.asarray(list(b), dtype=float)
+    if x.shape != y.shape:
+        raise ValueError(f"paired samples differ in length: {x.size} and {y.size}")
+    ok = np.isfinite(x) & np.isfinite(y)
+    diff = x[ok] - y[ok]
+    n = int(diff.size)
+    if n == 0:
+        return PairedContrast(math.nan, math.nan, math.nan, math.nan, 0, alternative)
+    mean, low, high = bootstrap_mean_ci(diff, seed=seed, n_boot=n_boot)
+    if not np.any(diff != 0):
+        p = 1.0
+    elif n < 2:
+        p = math.nan
+    else:
+        from scipy import stats
+
+        p = float(stats.wilcoxon(diff, zero_method="wilcox", alternative=alternative).pvalue)
+    return PairedContrast(mean, low, high, p, n, alternative)
+
+
+def format_contrast(c: PairedContrast, digits: int = 2) -> str:
+    """``"+0.31 [0.12, 0.50], p = 0.004 (n = 20)"`` for a :func:`paired_contrast`."""
+    if not np.isfinite(c.mean):
+        return f"- (n = {c.n})"
+    p = "-" if not np.isfinite(c.p) else f"{c.p:.2g}"
+    return f"{c.mean:+.{digits}f} [{c.low:.{digits}f}, {c.high:.{digits}f}], p = {p} (n = {c.n})"
