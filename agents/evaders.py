@@ -1,18 +1,25 @@
 """Evaders: the harmonic evader, the random (protean) evader of Fig. 19, straight flight.
 
 Both potential evaders use the same *pursuer field* ``P``: the screened harmonic
-potential ``lap P = P / l^2`` with ``P = 1`` on discs around the pursuers and reflecting
-walls (``dP/dn = 0``), ``l`` = ``screening_length`` (default: the safe distance).
-``P(x)`` is the chance that a random walk from ``x``, killed at rate ``1 / l^2``, meets a
-pursuer before it dies: a probabilistic collision measure with respect to the pursuers.
+potential ``lap P = P / l^2`` with ``P = 1`` on discs around the pursuers, ``l`` =
+``screening_length`` (default: the safe distance), and one of two wall conditions on
+Gamma (clutter and the outer boundary), chosen by ``walls``:
 
-Why these boundary conditions (the paper's ref. [19] is not specified): with walls as
-sinks (``P = 0`` on Gamma) the descent runs into the nearest wall and stays pinned there,
-even against a slower pursuer, which makes every pursuer look good. Reflecting walls do
-not attract the evader, so it escapes along walls and out of corners; the screening
-gives the low set that a collision measure needs (with ``P = 1`` on the pursuers and
-nothing at 0, ``P`` would be 1 everywhere) and it factors once per map, only the pursuer
-discs move. ``tests/agents/test_evaders.py`` checks what the choice does.
+- ``walls="reflecting"`` (the default): ``dP/dn = 0``. ``P(x)`` is the chance that a
+  random walk from ``x``, reflected at the walls and killed at rate ``1 / l^2``, meets a
+  pursuer before it dies: a probabilistic collision measure with respect to the pursuers.
+- ``walls="absorbing"``: ``P = 0`` on Gamma. ``P(x)`` is the chance that the killed
+  random walk meets a pursuer before it meets an obstacle or dies.
+
+Why reflecting walls are the default (the paper's ref. [19] does not specify the
+condition): with walls as sinks (absorbing) the descent runs into the nearest wall and
+stays pinned there, even against a slower pursuer, which makes every pursuer look good.
+Reflecting walls do not attract the evader, so it escapes along walls and out of
+corners; the screening gives the low set that a collision measure needs (with ``P = 1``
+on the pursuers and nothing at 0, ``P`` would be 1 everywhere) and it factors once per
+map, only the pursuer discs move. The absorbing variant exists for the paper's
+reproduction: the evader's wall condition decides the verdicts of claims B1 and B3, so
+both are available to compare. ``tests/agents/test_evaders.py`` checks what each does.
 """
 
 from __future__ import annotations
@@ -29,21 +36,33 @@ from .controllers import normalise
 
 __all__ = ["CounterEvader", "HarmonicEvader", "RandomEvader", "StraightFlee"]
 
+#: The ``walls`` of the pursuer field, and the field boundary condition of each.
+WALLS = {"reflecting": "neumann", "absorbing": "dirichlet"}
+
+
+def _check_walls(walls: str) -> str:
+    if not isinstance(walls, str) or walls not in WALLS:
+        raise ValueError(f"walls must be one of {tuple(WALLS)}, got {walls!r}")
+    return walls
+
 
 class _PursuerFieldEvader(ScriptedPolicy):
     team = "evader"
 
-    def __init__(self, *, screening_length: float | None, default_length: float) -> None:
+    def __init__(
+        self, *, screening_length: float | None, default_length: float, walls: str
+    ) -> None:
         self.screening_length = positive(
             "screening_length", default_length if screening_length is None else screening_length
         )
+        self.walls = _check_walls(walls)
 
     def _setup(self, view: SimView) -> None:
         self._solved_at: int | None = None
         radius = sink_radius(view.capture_radius, view.workspace.cell_size)
         self.field = HarmonicField(
             view.workspace,
-            boundary="neumann",
+            boundary=WALLS[self.walls],  # type: ignore[arg-type]
             target_radius=radius,
             screening_length=self.screening_length,
         )
@@ -72,16 +91,29 @@ class HarmonicEvader(_PursuerFieldEvader):
         Metres (the paper: 4 m). The evader starts escaping below this distance.
     screening_length : float, optional
         ``l`` of the pursuer field, metres; default ``safe_distance``.
+    walls : {"reflecting", "absorbing"}
+        The pursuer field's condition on clutter and the outer boundary (see the module
+        docstring). ``"reflecting"`` (default): ``dP/dn = 0``, the evader slides along
+        walls and out of corners. ``"absorbing"``: ``P = 0`` there (Dirichlet), so the
+        descent of eq. 40 also runs towards the nearest wall and can pin the evader to it;
+        for the paper's reproduction, whose claims B1 and B3 turn on this choice.
     """
 
     def __init__(
-        self, *, safe_distance: float = 4.0, screening_length: float | None = None
+        self,
+        *,
+        safe_distance: float = 4.0,
+        screening_length: float | None = None,
+        walls: str = "reflecting",
     ) -> None:
         self.safe_distance = positive("safe_distance", safe_distance)
-        super().__init__(screening_length=screening_length, default_length=self.safe_distance)
+        super().__init__(
+            screening_length=screening_length, default_length=self.safe_distance, walls=walls
+        )
         self.params = {
             "safe_distance": self.safe_distance,
             "screening_length": self.screening_length,
+            "walls": self.walls,
         }
 
     def _decide(self, view: SimView) -> np.ndarray:
@@ -90,7 +122,8 @@ class HarmonicEvader(_PursuerFieldEvader):
         if len(pursuers) == 0 or min_hypot(pursuers, pos) >= self.safe_distance:
             return np.zeros(2)
         field = self.pursuer_field(view)
-        # eq. 40: descend the evader's potential, which here is P = C - V of the field
+        # eq. 40: descend the evader's potential, which here is P = U = C - V of the field:
+        # field.gradient is grad V = -grad P, with either wall condition
         return normalise(field.gradient(pos[None])[0])
 
 
@@ -115,6 +148,10 @@ class RandomEvader(_PursuerFieldEvader):
         Headings drawn per decision.
     screening_length : float
         ``l`` of the pursuer field, metres (default 4, the harmonic evader's safe distance).
+    walls : {"reflecting", "absorbing"}
+        The pursuer field's wall condition, as for :class:`HarmonicEvader` (the field of
+        eq. 40): ``"reflecting"`` (default, ``dP/dn = 0``) or ``"absorbing"`` (``P = 0``
+        on clutter and the outer boundary, so headings towards a wall read as less risky).
     """
 
     def __init__(
@@ -125,6 +162,7 @@ class RandomEvader(_PursuerFieldEvader):
         look_ahead: float = 1.5,
         n_candidates: int = 16,
         screening_length: float | None = None,
+        walls: str = "reflecting",
     ) -> None:
         if not (np.isfinite(risk_level) and 0 < risk_level <= 1):
             raise ValueError(f"risk_level must be in (0, 1], got {risk_level!r}")
@@ -134,11 +172,12 @@ class RandomEvader(_PursuerFieldEvader):
         self.hold_time = positive("hold_time", hold_time)
         self.look_ahead = positive("look_ahead", look_ahead)
         self.n_candidates = n_candidates
-        super().__init__(screening_length=screening_length, default_length=4.0)
+        super().__init__(screening_length=screening_length, default_length=4.0, walls=walls)
         self.params = {
             "risk_level": self.risk_level,
             "hold_time": self.hold_time,
             "look_ahead": self.look_ahead,
+            "walls": self.walls,
         }
 
     def _setup(self, view: SimView) -> None:
