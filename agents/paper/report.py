@@ -1,5 +1,7 @@
 """The reproduction's report: ``results.md`` and ``results.json``, and the README's block.
 
+``results.md`` has the primary verdicts (one per claim) and the crossed variants in two
+tables; a smoke run (fewer seeds than the protocol's) says it gives no verdicts.
 ``results.json`` is standard JSON (:func:`pursuit_env.jsonio.write_json`): a measured
 number that is not finite is written as ``null`` with the reason from :data:`REASONS` in
 a sibling key ``"<key>_reason"``.
@@ -10,7 +12,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pursuit_env.analysis import LOCK_RADIUS
 from pursuit_env.jsonio import dumps, write_json
 
 from .figures import FIGURES
@@ -25,10 +26,17 @@ REASONS = {
     "(no capture time to average)",
     "relative_spread": "a pursuer captured the target in no episode, so the mean capture "
     "times cannot be compared",
-    "p (wave tighter)": "the Mann-Whitney test needs at least 2 seeds",
-    "largest distance after closing (m), median": f"in at least half the episodes the wave "
-    f"pursuer never came within {LOCK_RADIUS} m, so there was no distance after closing "
-    "(infinite)",
+    "p (wave tighter)": "the Wilcoxon signed-rank test needs at least 2 paired seeds with "
+    "finite values",
+    "p (wave locks more)": "the Wilcoxon signed-rank test needs at least 2 paired seeds",
+    "p (wave p95 smaller)": "the Wilcoxon signed-rank test needs at least 2 paired seeds",
+    "p (wave r larger)": "the Wilcoxon signed-rank test needs at least 2 paired seeds with "
+    "a correlation (20 samples with the evader moving)",
+    "p (wave sooner than diffusion)": "the Wilcoxon signed-rank test needs at least 2 paired seeds",
+    "p": "the Wilcoxon signed-rank test needs at least 2 paired seeds with finite values",
+    "mean_difference": "no seed had a finite value for both pursuers",
+    "low": "no seed had a finite value for both pursuers",
+    "high": "no seed had a finite value for both pursuers",
     "combined p (Fisher)": "no episode had enough samples with the evader moving (20) for a "
     "correlation",
     "B 1.05 late mean distance": "no distance was recorded in the second half of the episodes",
@@ -36,6 +44,44 @@ REASONS = {
 
 README_START = "<!-- reproduce_paper:start -->"
 README_END = "<!-- reproduce_paper:end -->"
+
+
+def _measured(c: Claim) -> str:
+    measured = "; ".join(
+        f"{k}: {_fmt(v)}" for k, v in c.measured.items() if not isinstance(v, dict)
+    )
+    if not measured:
+        measured = "; ".join(
+            f"{t}: rates {v['capture_rates']}, mean times {v['mean_capture_times_s']} s"
+            for t, v in c.measured.items()
+        )
+    return measured
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "-" if v != v else f"{v:.3g}"
+    return str(v)
+
+
+def _verdict(c: Claim, verdicts: bool) -> str:
+    word = "holds" if c.holds else "does not hold"
+    return f"**{word}**" if verdicts else f"({word}; smoke run, no verdict)"
+
+
+def _table(claims: list[Claim], verdicts: bool, with_variant: bool) -> str:
+    head = "| claim | figure | " + ("variant | " if with_variant else "")
+    head += "the paper says | rule | measured | control | verdict |"
+    lines = [head, "|---" * (head.count("|") - 1) + "|"]
+    for c in claims:
+        variant = ", ".join(f"{k}={v}" for k, v in c.variant.items()) or "-"
+        control = "; ".join(f"{k}: {_fmt(v)}" for k, v in c.control.items()) if c.control else "-"
+        lines.append(
+            f"| {c.scenario} | {c.figure} | "
+            + (f"{variant} | " if with_variant else "")
+            + f"{c.claim} | {c.rule} | {_measured(c)} | {control} | {_verdict(c, verdicts)} |"
+        )
+    return "\n".join(lines)
 
 
 def write_results(
@@ -46,33 +92,22 @@ def write_results(
     Parameters
     ----------
     claims : list of Claim
-        Every claim with its measured numbers and verdict.
+        Every claim with its measured numbers and verdict: the primary entries (one per
+        claim) and the crossed variants (``primary=False``).
     details : dict
         The per-cell numbers, by scenario.
     sweep : dict
         The sensitivity sweep, ``(wave speed, damping) -> {metric: value}``.
     meta : dict
-        The run: ``seeds``, ``max_cycles``, ``dt``, ``wave`` (the wave pursuer's
-        parameters), ``elapsed_s``, ``command``.
+        The run: ``seeds`` and ``tuning_seeds`` (lists of ints), ``max_cycles``, ``dt``,
+        ``wave`` (the wave pursuer's parameters), ``elapsed_s``, ``command``, and
+        ``verdicts`` (False for a smoke run: the table says it decides nothing).
     out : Path
         An existing folder.
     """
-    lines = [
-        "| claim | figure | the paper says | rule | measured | verdict |",
-        "|---|---|---|---|---|---|",
-    ]
-    for c in claims:
-        measured = "; ".join(f"{k}: {v}" for k, v in c.measured.items() if not isinstance(v, dict))
-        if not measured:
-            measured = "; ".join(
-                f"{t}: rates {v['capture_rates']}, mean times {v['mean_capture_times_s']} s"
-                for t, v in c.measured.items()
-            )
-        lines.append(
-            f"| {c.scenario} | {c.figure} | {c.claim} | {c.rule} | {measured} | "
-            f"**{'holds' if c.holds else 'does not hold'}** |"
-        )
-    table = "\n".join(lines)
+    verdicts = bool(meta.get("verdicts", True))
+    primary = [c for c in claims if c.primary]
+    crossed = [c for c in claims if not c.primary]
     columns = next(iter(sweep.values()))
     sweep_lines = [
         "| wave speed (m/s) | damping (1/s) | " + " | ".join(columns) + " |",
@@ -82,14 +117,34 @@ def write_results(
         sweep_lines.append(
             f"| {a:g} | {g:g} | " + " | ".join(f"{x:.2f}" for x in v.values()) + " |"
         )
-    md = [
-        f"Seeds {meta['seeds']}, {meta['max_cycles']} steps of {meta['dt']} s; wave pursuer {meta['wave']}. "
+    seeds = meta["seeds"]
+    seed_text = (
+        f"{seeds[0]}..{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds
+    )
+    md = []
+    if not verdicts:
+        md += [
+            f"**Smoke run ({len(seeds)} seeds): no verdicts.** The protocol needs at least 20 "
+            "seeds per cell; this run only checks that every step of the script works.",
+            "",
+        ]
+    md += [
+        f"Protocol: `docs/paper/protocol.md` (fixed before the run). "
+        f"Verdict seeds {seed_text} ({len(seeds)} per cell; tuning seeds "
+        f"{meta['tuning_seeds'][0]}..{meta['tuning_seeds'][-1]} on another map, disjoint), "
+        f"{meta['max_cycles']} steps of {meta['dt']} s; wave pursuer {meta['wave']}. "
         f"Made by `{meta['command']}` in {meta['elapsed_s']:.0f} s.",
         "",
-        table,
+        "Primary verdicts (reflecting walls, the tuned wave regime; one per claim):",
         "",
-        "Sensitivity of the wave pursuer (claim A: oscillating target captured; claim B: evader at 1.05 held within "
-        "1.5 m after closing):",
+        _table(primary, verdicts, with_variant=False),
+        "",
+        "Crossed variants (the evader's walls, the wave regime, the target; not verdicts):",
+        "",
+        _table(crossed, verdicts, with_variant=True),
+        "",
+        "Sensitivity of the wave pursuer (descriptive; claim A: oscillating target captured; "
+        "claim B: evader at 1.05, rate of locked episodes and late mean distance):",
         "",
         "\n".join(sweep_lines),
         "",
@@ -101,9 +156,22 @@ def write_results(
     ]
     text = "\n".join(md) + "\n"
     (out / "results.md").write_text(text)
+
+    def entry(c: Claim) -> dict:
+        d = {**c.__dict__, "holds": bool(c.holds)}
+        for key in ("control", "contrast"):
+            if d[key] is None:
+                del d[key]
+        return d
+
     payload = {
         "meta": meta,
-        "claims": [{**c.__dict__, "holds": bool(c.holds)} for c in claims],
+        "claims": [entry(c) for c in claims],
+        "contrasts": [
+            {"scenario": c.scenario, "figure": c.figure, "holds": bool(c.holds), **c.contrast}
+            for c in primary
+            if c.contrast is not None
+        ],
         "details": details,
         "sensitivity": {f"a={a:g},gamma={g:g}": v for (a, g), v in sweep.items()},
     }
@@ -119,7 +187,9 @@ def update_readme(text: str, out: Path, readme: Path) -> None:
         text.split("Per-cell numbers:")[0]
         + f"Per-cell numbers: [{rel}/results.md]({rel}/results.md).\n"
     )
-    figs = "\n".join(f"![{name}]({rel}/{name}.png)" for name in FIGURES.values())
+    figs = "\n".join(
+        f"![{name}]({rel}/{name}.png) ([PDF]({rel}/{name}.pdf))" for name in FIGURES.values()
+    )
     body = f"{README_START}\n{text}\n{figs}\n{README_END}"
     s = readme.read_text()
     if README_START in s:
