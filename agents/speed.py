@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse.linalg as spla
 
+from pursuit_env import cli
 from pursuit_env.fields import HarmonicField, WaveField, harmonic_direct, operator_cache_info
 from pursuit_env.fields.harmonic import build_operator
 from pursuit_env.maps import make_map
@@ -120,8 +121,7 @@ PEERS = (
 
 def one_line(exc: BaseException) -> str:
     """An exception in one line: its type and the first 160 characters of its message."""
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text[:160]}"
+    return cli.one_line(exc, with_type=True, limit=160)
 
 
 def peers() -> tuple[dict[str, Callable[[], object]], list[str]]:

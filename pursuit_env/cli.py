@@ -43,7 +43,15 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
-__all__ = ["ArgsParser", "arg", "int_at_least", "positive_float", "positive_int", "run_script"]
+__all__ = [
+    "ArgsParser",
+    "arg",
+    "int_at_least",
+    "one_line",
+    "positive_float",
+    "positive_int",
+    "run_script",
+]
 
 A = TypeVar("A")
 
@@ -195,6 +203,21 @@ class ArgsParser(argparse.ArgumentParser, Generic[A]):
     def parse(self, argv: Sequence[str] | None = None) -> A:
         """The ``args_class`` of ``argv`` (default ``sys.argv[1:]``); exit status 2 if refused."""
         return self.args_class(**vars(self.parse_args(argv)))
+
+
+def one_line(exc: BaseException, *, with_type: bool = False, limit: int | None = None) -> str:
+    """An exception's message on one line (whitespace runs become one space), for a
+    one-line error or note; its type's name when the message is empty.
+
+    ``with_type`` prefixes ``"TypeName: "``; ``limit`` keeps the first ``limit``
+    characters of the message.
+    """
+    text = " ".join(str(exc).split())
+    if limit is not None:
+        text = text[:limit]
+    if with_type:
+        return f"{type(exc).__name__}: {text}"
+    return text or type(exc).__name__
 
 
 def run_script(path: str | Path, argv: Sequence[str]) -> int:

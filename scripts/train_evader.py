@@ -60,7 +60,7 @@ from agents.training import (
     make_venv,
     save_model,
 )
-from pursuit_env.cli import ArgsParser, arg
+from pursuit_env.cli import ArgsParser, arg, one_line
 from pursuit_env.registration import GYM_IDS  # importing pursuit_env registers the ids
 
 #: Exit status of a bad argument (as argparse's) and of a run stopped by Ctrl-C (128 + SIGINT).
@@ -294,11 +294,6 @@ def check_run_dir(run_dir: Path) -> None:
         raise UsageError(f"--out-dir: cannot make {run_dir}: {parent} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UsageError(f"--out-dir: cannot make {run_dir}: {parent} is not writable")
-
-
-def one_line(e: BaseException) -> str:
-    """An exception's message on one line."""
-    return " ".join(str(e).split()) or type(e).__name__
 
 
 # --- the run ----------------------------------------------------------------------------
