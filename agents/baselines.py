@@ -12,6 +12,7 @@ import weakref
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
 
+from pursuit_env import regions
 from pursuit_env.sim import SimView
 from pursuit_env.workspace import Workspace
 
@@ -83,19 +84,15 @@ class ShortestPathPursuer(ScriptedPolicy):
         self._key: tuple | None = None
         self._dist: np.ndarray | None = None
 
-    def _line_of_sight(self, ws: Workspace, a: np.ndarray, b: np.ndarray) -> bool:
-        n = int(np.ceil(np.linalg.norm(b - a) / (0.25 * ws.cell_size))) + 1
-        pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
-        return bool(ws.is_free(pts).all())
-
     def _decide(self, view: SimView) -> np.ndarray:
         ws = view.workspace
         targets = view.opponents(self.agent_id)
         if len(targets) == 0:
             return np.zeros(2)
         pos = view.positions[self.index]
+        space = regions.free_space(ws)
         for t in targets[np.argsort(np.hypot(*(targets - pos).T))]:
-            if self._line_of_sight(ws, pos, t):
+            if regions.line_of_sight(pos, t, space):
                 return normalise(t - pos)
         iy, ix = ws.cell_of(targets)
         key = tuple(self._index[iy, ix].tolist())

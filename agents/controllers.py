@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pursuit_env.motion import unit_vectors
+from pursuit_env import regions
+from pursuit_env.motion import NORM_GUARD, unit_vectors
 
 __all__ = [
     "beta",
@@ -16,11 +17,10 @@ __all__ = [
     "gradient_descent",
     "lead_descent",
     "normalise",
+    "terminal_heading",
+    "terminal_radius",
     "wave_ode",
 ]
-
-#: ``|g|`` below this is treated as zero by :func:`normalise` (no direction to follow).
-NORM_GUARD = 1e-300
 
 
 def gradient_descent(grad_v: np.ndarray) -> np.ndarray:
@@ -98,3 +98,35 @@ def normalise(g: np.ndarray) -> np.ndarray:
         return out
     n = np.hypot(g[..., 0], g[..., 1])[..., None]  # no underflow for far-field gradients
     return np.divide(g, n, out=np.zeros_like(g), where=n > NORM_GUARD)
+
+
+def terminal_radius(sink_radius: float, cell_size: float) -> float:
+    """Distance from a target within which :func:`terminal_heading` steers a field pursuer:
+    the sink disc's radius plus one cell diagonal, ``r + sqrt(2) h``.
+
+    Why: a probe samples the four cells around a point and their 5-point stencils (eq. 15),
+    so within a cell diagonal of the disc it reads disc cells, where ``U = C`` is a
+    maximum and the centred differences across it do not give the slope on either side.
+    With cells as wide as a corridor (1 m cells, a 0.5 m capture radius) the interpolated
+    gradient vanishes between the disc's cell and the next one, outside the capture disc,
+    and every field pursuer stopped there, 0.53 m from a target in a dead end.
+    """
+    return sink_radius + np.sqrt(2.0) * cell_size
+
+
+def terminal_heading(
+    position: np.ndarray, targets: np.ndarray, radius: float, space: tuple
+) -> np.ndarray | None:
+    """Terminal guidance of the field pursuers: the unit vector straight at the nearest
+    target, if it is within ``radius`` (:func:`terminal_radius`) and the segment to it is
+    free (:func:`pursuit_env.regions.line_of_sight` in the map's ``space``); else None,
+    and the field decides.
+    """
+    if len(targets) == 0:
+        return None
+    d = targets - position
+    dist = np.hypot(d[:, 0], d[:, 1])
+    k = int(np.argmin(dist))
+    if not dist[k] <= radius or not regions.line_of_sight(position, targets[k], space):
+        return None
+    return normalise(d[k])

@@ -5,6 +5,25 @@ Every pursuer treats all live evaders as targets (sinks of its field). Speed
 normalisation (eq. 39) makes each one move at its top speed along its guidance
 direction; it stands still where the direction vanishes or no evader is reachable.
 
+Three numerical decisions make every field pursuer reach a target wherever a free path
+exists (issue 17; ``tests/agents/test_pursuers_reach.py`` holds them to 1.3 times the
+geodesic time on spirals, serpentines and dead ends of 1 m corridors):
+
+* **Terminal guidance.** Within :meth:`FieldPursuer.terminal_radius` of a target in line
+  of sight (its sink radius plus a cell diagonal) the pursuer heads straight at it; the
+  field's sampled gradient is not the slope there (see
+  :func:`agents.controllers.terminal_radius`).
+* **The precision floor.** A stepped field (wave, diffusion) reads the harmonic field of
+  the same targets where its ``U`` is below
+  :data:`pursuit_env.fields.stepping.PRECISION_FLOOR` ``* C``: its round-off is absolute,
+  and far down a narrow corridor it is all there is.
+* **The underflow limit.** Along a 1 m corridor with Dirichlet walls the harmonic ``U``
+  falls by about 1.1 decades per metre at 0.25 m cells (0.57 at 1 m cells) and reaches
+  0 in float64 between 270 and 320 m of geodesic (about 540 m at 1 m cells). Beyond, the
+  gradient is exactly zero and the pursuer stands still; ``no_path`` stays False, since a
+  path exists, and the field simply cannot see the target. ``ShortestPathPursuer`` has
+  no such limit.
+
 A field pursuer decides for one env or for every copy of a batch with the same code:
 :meth:`FieldPursuer.headings` (the ODE of :meth:`~FieldPursuer.direction` and eq. 39) on
 the field's probe (eq. 15 read at the pursuer's position), and
@@ -28,7 +47,15 @@ from pursuit_env.workspace import Workspace
 
 from .base import ScriptedPolicy, as_action
 from .baselines import PurePursuit, ShortestPathPursuer
-from .controllers import check_eta_parameters, gradient_descent, lead_descent, normalise, wave_ode
+from .controllers import (
+    check_eta_parameters,
+    gradient_descent,
+    lead_descent,
+    normalise,
+    terminal_heading,
+    terminal_radius,
+    wave_ode,
+)
 
 __all__ = [
     "DiffusionPursuer",
@@ -116,10 +143,21 @@ class FieldPursuer(ScriptedPolicy):
         out[chase] = unit.reshape(chase.size, 2)[chase]
         return out
 
+    def terminal_radius(self, capture_radius: float, cell_size: float) -> float:
+        """Where terminal guidance takes over (:func:`agents.controllers.terminal_radius` of
+        this pursuer's sink radius)."""
+        return terminal_radius(self._sink_radius(capture_radius, cell_size), cell_size)
+
     def _decide(self, view: SimView) -> np.ndarray:
         pos = view.positions[self.index][None]
-        if not self._started or len(self._targets(view)) == 0 or not self.field.reachable(pos)[0]:
+        targets = self._targets(view)
+        if not self._started or len(targets) == 0 or not self.field.reachable(pos)[0]:
             return np.zeros(2)  # nothing to chase, or no path to it
+        ws = view.workspace
+        radius = self.terminal_radius(view.capture_radius, ws.cell_size)
+        straight = terminal_heading(pos[0], targets, radius, regions.free_space(ws))
+        if straight is not None:
+            return straight
         return self.headings(self.field.probe(pos, time_derivative=self.uses_time_derivative))[0]
 
     def batch_player(
@@ -232,9 +270,28 @@ class FieldPursuerCopies:
         chase = live & self.started & has & self._reachable(pos, flat, counts)
         if chase.any():
             out = self.policy.headings(self._probe(pos[:, None, :]), chase)
+            self._terminal(out, chase, pos, stacked if every else None)
         else:
             out = np.zeros((B, 2))
         return as_action(self.policy, out)
+
+    def _terminal(
+        self, out: np.ndarray, chase: np.ndarray, pos: np.ndarray, stacked: np.ndarray | None
+    ) -> None:
+        """Terminal guidance (:func:`agents.controllers.terminal_heading`) in ``out``, for
+        the copies in ``chase`` with a target within the terminal radius."""
+        ws = self.sim.workspace
+        radius = self.policy.terminal_radius(self.sim.config.capture_radius, ws.cell_size)
+        if stacked is not None:  # every evader on: the nearest distance of all copies at once
+            d = stacked - pos[:, None, :]
+            near = chase & (np.hypot(d[..., 0], d[..., 1]).min(axis=1) <= radius)
+        else:
+            near = chase
+        space = regions.free_space(ws)
+        for e in np.flatnonzero(near):
+            straight = terminal_heading(pos[e], self._targets(e), radius, space)
+            if straight is not None:
+                out[e] = straight
 
     def _reachable(self, pos: np.ndarray, targets: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """``PotentialField.reachable`` of each copy's pursuer, for all copies at once:
@@ -249,19 +306,11 @@ class FieldPursuerCopies:
     def _probe(self, points: np.ndarray) -> FieldSample:
         """:meth:`PotentialField.probe` of every copy at its ``points[e]`` ``(B, 1, 2)``, each
         copy's time derivative over its own last step (eq. 15 at fixed ``x``; zeros for a
-        copy that has not stepped since its reset)."""
-        f = self.field
-        u, gu = f.sample_copies(points)
-        if not self.policy.uses_time_derivative:  # as FieldPursuer's probe: the present only
-            zero = np.zeros_like(u)
-            return FieldSample(f.C - u, -gu, zero, np.zeros_like(gu))
-        u0, gu0 = f.sample_copies(points, previous=True)
-        dt = self.last_dt[:, None]
-        moving = dt > 0
-        safe = np.where(moving, dt, 1.0)
-        du = np.where(moving, (u - u0) / safe, 0.0)
-        dgu = np.where(moving[..., None], (gu - gu0) / safe[..., None], 0.0)
-        return FieldSample(f.C - u, -gu, -du, -dgu)
+        copy that has not stepped since its reset): the field's
+        :meth:`~pursuit_env.fields.stepping.TimeSteppedField.probe_copies`."""
+        return self.field.probe_copies(
+            points, self.last_dt, self._targets, time_derivative=self.policy.uses_time_derivative
+        )
 
 
 def _concat(points: list[np.ndarray]) -> np.ndarray:
@@ -320,6 +369,11 @@ class WavePursuer(FieldPursuer):
       with beta (eq. 12) and eta (eq. 14). Under eq. 39 only the direction of ``g``
       survives, ``-sign(1 + dV/dt / beta) grad V``: where the field falls fast
       (``dV/dt / beta < -1``, the target coming closer) the pursuer turns and runs uphill.
+      The test depends on the potential's scale ``C`` (``V = C`` on Gamma): ``dV/dt``
+      scales as ``C`` and ``beta(|grad V|^2)`` as ``C^2``, so the ratio goes as ``1 / C``.
+      ``"gradient"`` is the limit ``C -> infinity`` of ``"paper"`` (the ratio vanishes and
+      the pursuer never turns); with ``C = 1`` it turned in most samples where the target
+      approached (issue 17's measurement).
     * ``"lead"``: descend the field extrapolated ``lead_time`` seconds ahead,
       ``g = -grad (V + T dV/dt)`` (:func:`~agents.controllers.lead_descent`).
 
@@ -337,6 +391,16 @@ class WavePursuer(FieldPursuer):
     rho, epsilon : float
         eq. 12-14 for ``ode="paper"``; ``rho`` is in units of ``|grad V|^2`` (1/m^2 with
         ``C = 1``); ``epsilon <= 2 rho / 3`` is required for eta to be monotone.
+    C : float
+        The potential on Gamma (eq. 8), the scale of the field; positive and finite (a
+        ``ValueError`` otherwise). Only ``ode="paper"`` depends on it (see above); the
+        other ODEs' normalised headings do not.
+
+    Notes
+    -----
+    Every field pursuer also has terminal guidance (:meth:`FieldPursuer.terminal_radius`)
+    and, for the stepped fields, the harmonic read-out below their precision floor
+    (:data:`pursuit_env.fields.stepping.PRECISION_FLOOR`).
     """
 
     def __init__(
@@ -348,12 +412,14 @@ class WavePursuer(FieldPursuer):
         lead_time: float = 1.0,
         rho: float = 1e-6,
         epsilon: float = 5e-7,
+        C: float = 1.0,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
         if ode not in ("lead", "paper", "gradient"):
             raise ValueError(f"ode must be 'lead', 'paper' or 'gradient', got {ode!r}")
         check_eta_parameters(rho, epsilon)
+        self.C = positive("C", C)
         lead_time = non_negative("lead_time", lead_time)
         self.wave_speed, self.damping, self.ode = wave_speed, damping, ode
         self.lead_time, self.rho, self.epsilon = lead_time, rho, epsilon
@@ -362,6 +428,8 @@ class WavePursuer(FieldPursuer):
             self.params["lead_time"] = lead_time
         if ode == "paper":
             self.params.update(rho=rho, epsilon=epsilon)
+        if self.C != 1.0:
+            self.params["C"] = self.C
 
     def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
         return WaveField(
@@ -369,6 +437,7 @@ class WavePursuer(FieldPursuer):
             wave_speed=self.wave_speed,
             damping=self.damping,
             boundary=self.boundary,
+            C=self.C,
             target_radius=radius,
         )
 

@@ -12,7 +12,15 @@ corridor      48 x 16       192 x 64   two halls joined by a 24 m long, 4 m wide
 cluttered     32 x 32       128 x 128  seeded random rectangles and discs, free space connected
 rooms         32 x 32       128 x 128  four rooms with doorways
 maze          32 x 32       128 x 128  a seeded perfect maze with 3 m corridors
+spiral        21 x 21       84 x 84    a square spiral of 1 m corridors, ~200 m end to end
+serpentine    20 x 21       80 x 84    ten 18 m legs of a 1 m corridor, ~190 m end to end
+comb          15 x 6        60 x 24    a 1 m corridor with six 3 m dead-end pockets
 ============  ============  =========  =========================================================
+
+The last three are the planners' hard cases (long 1 m corridors, dead ends): each is drawn
+on a lattice of corridor-wide squares (``lattice_spiral``, ``lattice_serpentine``,
+``lattice_comb`` give it with its two ends, ``lattice_point`` their centres in metres) and
+scaled to ``cell_size``.
 
 Loaders: ``ascii:<text>`` is not a name; use :func:`from_ascii`, :func:`from_array`,
 :func:`from_image` (PNG), or :func:`load` for a ``.npy``/``.png``/``.txt`` file.
@@ -33,7 +41,21 @@ import numpy as np
 
 from .workspace import Circle, Rectangle, Shape, Workspace
 
-__all__ = ["PRESETS", "from_array", "from_ascii", "from_image", "load", "make_map"]
+__all__ = [
+    "PRESETS",
+    "comb",
+    "from_array",
+    "from_ascii",
+    "from_image",
+    "lattice_comb",
+    "lattice_point",
+    "lattice_serpentine",
+    "lattice_spiral",
+    "load",
+    "make_map",
+    "serpentine",
+    "spiral",
+]
 
 from_array = Workspace.from_array
 from_ascii = Workspace.from_ascii
@@ -207,12 +229,116 @@ def maze(
     return _require_connected(ws, "maze")
 
 
+# --- long, narrow corridors: the planners' hard cases ---------------------------------------
+#
+# Each is drawn on a lattice of corridor-wide squares (free or wall), then scaled to
+# ``cell_size``: a corridor ``corridor_width`` metres wide is ``corridor_width / cell_size``
+# cells. ``lattice_*`` return the lattice and its two ends (row, column), row 0 at the top.
+
+
+def lattice_spiral(size: int) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
+    """A square spiral on a ``size x size`` lattice (odd, >= 5): one corridor from the
+    outer corner ``(1, 1)`` to the centre, walls one square thick; about ``size**2 / 2``
+    squares long."""
+    if not (isinstance(size, int | np.integer) and size >= 5 and size % 2 == 1):
+        raise ValueError(f"size must be an odd integer >= 5, got {size!r}")
+    blocked = np.ones((size, size), dtype=bool)
+    y, x = 1, 1
+    blocked[y, x] = False
+    lengths = [size - 3] * 3 + [L for L in range(size - 5, 0, -2) for _ in (0, 1)]
+    for i, length in enumerate(lengths):
+        dy, dx = ((0, 1), (1, 0), (0, -1), (-1, 0))[i % 4]
+        for _ in range(length):
+            y, x = y + dy, x + dx
+            blocked[y, x] = False
+    return blocked, (1, 1), (y, x)
+
+
+def lattice_serpentine(legs: int, leg: int) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
+    """``legs`` horizontal corridors of ``leg`` squares (>= 2 each), joined at alternate
+    ends: about ``legs * (leg + 1)`` squares from the top left to the far end."""
+    if not (isinstance(legs, int | np.integer) and legs >= 2):
+        raise ValueError(f"legs must be an integer >= 2, got {legs!r}")
+    if not (isinstance(leg, int | np.integer) and leg >= 2):
+        raise ValueError(f"leg must be an integer >= 2, got {leg!r}")
+    blocked = np.ones((2 * legs + 1, leg + 2), dtype=bool)
+    for i in range(legs):
+        blocked[2 * i + 1, 1 : leg + 1] = False
+        if i < legs - 1:  # the join to the next leg, right then left
+            blocked[2 * i + 2, leg if i % 2 == 0 else 1] = False
+    end = (2 * legs - 1, leg if legs % 2 == 1 else 1)
+    return blocked, (1, 1), end
+
+
+def lattice_comb(teeth: int, depth: int) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
+    """A corridor along the top with ``teeth`` dead-end pockets of ``depth`` squares
+    hanging below it, one square wide; the ends are the corridor's left end and the bottom
+    of the last pocket (walls on three sides)."""
+    if not (isinstance(teeth, int | np.integer) and teeth >= 1):
+        raise ValueError(f"teeth must be an integer >= 1, got {teeth!r}")
+    if not (isinstance(depth, int | np.integer) and depth >= 1):
+        raise ValueError(f"depth must be an integer >= 1, got {depth!r}")
+    width = 2 * teeth + 1
+    blocked = np.ones((depth + 3, width + 2), dtype=bool)
+    blocked[1, 1 : width + 1] = False
+    for t in range(teeth):
+        blocked[2 : depth + 2, 2 * t + 2] = False
+    return blocked, (1, 1), (depth + 1, 2 * teeth)
+
+
+def _from_lattice(
+    blocked: np.ndarray, name: str, corridor_width: float, cell_size: float
+) -> Workspace:
+    k = corridor_width / cell_size
+    if not (np.isfinite(k) and k >= 1 and abs(k - round(k)) < 1e-9):
+        raise ValueError(
+            f"corridor_width / cell_size = {corridor_width} / {cell_size} must be a whole "
+            f"number of cells >= 1"
+        )
+    k = int(round(k))
+    grid = np.kron(blocked, np.ones((k, k), dtype=bool))[::-1]  # row 0 at y = 0
+    return _require_connected(Workspace.from_array(grid, cell_size, name=name), name)
+
+
+def spiral(*, size: int = 21, corridor_width: float = 1.0, cell_size: float = 0.25) -> Workspace:
+    """A square spiral corridor (:func:`lattice_spiral`): ``size * corridor_width`` m wide,
+    about ``size**2 / 2`` corridor widths of geodesic from its outer corner to its centre."""
+    return _from_lattice(lattice_spiral(size)[0], "spiral", corridor_width, cell_size)
+
+
+def serpentine(
+    *, legs: int = 10, leg: int = 18, corridor_width: float = 1.0, cell_size: float = 0.25
+) -> Workspace:
+    """A serpentine corridor (:func:`lattice_serpentine`) of ``legs`` legs ``leg`` corridor
+    widths long."""
+    return _from_lattice(lattice_serpentine(legs, leg)[0], "serpentine", corridor_width, cell_size)
+
+
+def comb(
+    *, teeth: int = 6, depth: int = 3, corridor_width: float = 1.0, cell_size: float = 0.25
+) -> Workspace:
+    """A corridor with dead-end pockets (:func:`lattice_comb`)."""
+    return _from_lattice(lattice_comb(teeth, depth)[0], "comb", corridor_width, cell_size)
+
+
+def lattice_point(
+    ws: Workspace, square: tuple[int, int], corridor_width: float = 1.0
+) -> tuple[float, float]:
+    """The centre in metres of the lattice square ``(row, column)`` (row 0 at the top) of a
+    corridor map built with ``corridor_width``."""
+    rows = ws.height / corridor_width
+    return ((square[1] + 0.5) * corridor_width, (rows - square[0] - 0.5) * corridor_width)
+
+
 PRESETS: dict[str, Callable[..., Workspace]] = {
     "open": open_room,
     "corridor": corridor,
     "cluttered": cluttered,
     "rooms": rooms,
     "maze": maze,
+    "spiral": spiral,
+    "serpentine": serpentine,
+    "comb": comb,
 }
 _SEEDED = {"cluttered", "maze"}
 
@@ -222,7 +348,7 @@ def make_map(name: str, seed: int | None = None, **options: float) -> Workspace:
 
     Parameters
     ----------
-    name : {"open", "corridor", "cluttered", "rooms", "maze"}
+    name : {"open", "corridor", "cluttered", "rooms", "maze", "spiral", "serpentine", "comb"}
         The preset.
     seed : int, optional
         Seed of the random layout (``cluttered`` and ``maze``; the default is seed 0).

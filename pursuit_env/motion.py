@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 __all__ = [
+    "NORM_GUARD",
     "AgentStates",
     "CaptureRules",
     "Walls",
@@ -231,6 +232,12 @@ def limit_actions(u):
                 u[b, i, 0] /= norm
                 u[b, i, 1] /= norm
     return finite
+
+
+#: ``|g|`` at or below this reads as no direction (a zero vector) for :func:`unit_vectors`
+#: in the policies' speed normalisation (eq. 39-40) and the observations' field direction:
+#: far-field gradients of 1e-190 still give a direction, denormals do not.
+NORM_GUARD = 1e-300
 
 
 @numba.njit(**_JIT)

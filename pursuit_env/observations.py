@@ -45,7 +45,7 @@ import numba
 import numpy as np
 from gymnasium import spaces
 
-from .motion import unit_vectors
+from .motion import NORM_GUARD, unit_vectors
 from .sim import sink_radius
 
 if TYPE_CHECKING:
@@ -302,7 +302,7 @@ class FieldFeatures:
             field.reset(targets)
             pos = sim.positions[rows]
             direction = np.empty((len(pos), 2))
-            unit_vectors(np.ascontiguousarray(-field.gradient(pos)), 0.0, direction)
+            unit_vectors(np.ascontiguousarray(-field.gradient(pos)), NORM_GUARD, direction)
             out[rows, FIELD_DIRECTION : FIELD_DIRECTION + 2] = direction
             out[rows, FIELD_REACHABLE] = field.reachable(pos)
         return out

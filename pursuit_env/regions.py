@@ -28,6 +28,7 @@ __all__ = [
     "batch_reachable",
     "components_of",
     "free_space",
+    "line_of_sight",
     "reachable",
 ]
 
@@ -84,6 +85,22 @@ def all_free(p, occ, h, width, height):
         if not (x >= 0.0 and x < width and y >= 0.0 and y < height):  # also NaN
             return False
         if occ[min(max(math.floor(y / h), 0), ny - 1), min(max(math.floor(x / h), 0), nx - 1)]:
+            return False
+    return True
+
+
+@numba.njit(**_JIT)
+def line_of_sight(a, b, space):
+    """Whether the segment from ``a`` to ``b`` (``(2,)`` points) lies in free space, sampled
+    every quarter cell: the ``n = ceil(|b - a| / (h / 4)) + 1`` evenly spaced points from
+    ``a`` to ``b`` (as ``np.linspace``) are all free in the :class:`FreeSpace` ``space``."""
+    h = space[2]
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    n = int(math.ceil(math.sqrt(dx * dx + dy * dy) / (0.25 * h))) + 1
+    step = 1.0 / (n - 1) if n > 1 else 0.0
+    for i in range(n):
+        t = 1.0 if (i == n - 1 and n > 1) else i * step
+        if _component_at(a[0] + t * dx, a[1] + t * dy, space) == 0:
             return False
     return True
 

@@ -19,9 +19,12 @@ DOCUMENTED_SHAPES = {
     "cluttered": (128, 128),
     "rooms": (128, 128),
     "maze": (128, 128),
+    "spiral": (84, 84),
+    "serpentine": (84, 80),
+    "comb": (24, 60),
 }
 SEEDED = ("cluttered", "maze")
-DETERMINISTIC = ("open", "corridor", "rooms")
+DETERMINISTIC = ("open", "corridor", "rooms", "spiral", "serpentine", "comb")
 
 # Width 7, height 4 (non-square), asymmetric so a flip would show.
 SMALL_ASCII = """
@@ -507,3 +510,43 @@ def test_load_png_16_bit(tmp_path):
     path = tmp_path / "deep.png"
     Image.fromarray(np.where(top_first, 13107, 65535).astype(np.uint16)).save(path)
     np.testing.assert_array_equal(load(path).occupancy, from_ascii(SMALL_ASCII).occupancy)
+
+
+# --- the corridor family -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "options", "message"),
+    [
+        ("spiral", {"size": 6}, "size must be an odd integer >= 5"),
+        ("spiral", {"size": 3}, "size must be an odd integer >= 5"),
+        ("serpentine", {"legs": 1}, "legs must be an integer >= 2"),
+        ("serpentine", {"leg": 1}, "leg must be an integer >= 2"),
+        ("comb", {"teeth": 0}, "teeth must be an integer >= 1"),
+        ("comb", {"depth": 0}, "depth must be an integer >= 1"),
+        ("spiral", {"corridor_width": 1.0, "cell_size": 0.3}, "whole number of cells"),
+    ],
+)
+def test_corridor_maps_refuse_bad_options(name, options, message):
+    with pytest.raises(ValueError, match=message):
+        make_map(name, **options)
+
+
+@pytest.mark.parametrize("name", ["spiral", "serpentine", "comb"])
+@pytest.mark.parametrize("cell_size", [1.0, 0.5, 0.25])
+def test_corridor_maps_are_one_corridor_wide_with_their_ends_free(name, cell_size):
+    from pursuit_env import maps
+
+    lattice = {
+        "spiral": lambda: maps.lattice_spiral(21),
+        "serpentine": lambda: maps.lattice_serpentine(10, 18),
+        "comb": lambda: maps.lattice_comb(6, 3),
+    }[name]
+    blocked, start, end = lattice()
+    ws = make_map(name, cell_size=cell_size)
+    assert ws.shape == (blocked.shape[0] / cell_size, blocked.shape[1] / cell_size)
+    for square in (start, end):
+        assert not blocked[square] and ws.is_free(maps.lattice_point(ws, square))
+    # the far end is a dead end: one free neighbour on the lattice
+    y, x = end
+    assert sum(not blocked[y + dy, x + dx] for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0))) == 1

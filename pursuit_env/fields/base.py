@@ -89,14 +89,15 @@ _NO_POINT = np.zeros((0, 2))
 @numba.njit(cache=True, nogil=True)
 def _probe_combine(now, before, flat, wgt, sampling, last_dt, C):
     """:meth:`PotentialField.probe` from the stencil values now and before the last step:
-    ``V``, ``grad V``, and the differences over ``last_dt`` (zeros when it is 0)."""
+    ``V``, ``grad V``, the differences over ``last_dt`` (zeros when it is 0), and ``U``
+    itself (``C - V`` rounds to 0 where ``U`` is below ``1e-16 C``; ``U`` does not)."""
     u, gu = _combine(now, flat, wgt, sampling)
     if last_dt == 0.0:
         du, dgu = np.zeros_like(u), np.zeros_like(gu)
     else:
         u0, gu0 = _combine(before, flat, wgt, sampling)
         du, dgu = (u - u0) / last_dt, (gu - gu0) / last_dt
-    return C - u, -gu, -du, -dgu
+    return C - u, -gu, -du, -dgu, u
 
 
 @numba.njit(cache=True, nogil=True)
@@ -344,7 +345,7 @@ class PotentialField(ABC):
         last_dt = self._last_dt if time_derivative else 0.0
         before = now if last_dt == 0.0 else self._u_at(cells, True).reshape(flat.shape)
         parts = _probe_combine(now, before, flat, wgt, self._sampling, last_dt, self.C)
-        return FieldSample(*parts)
+        return FieldSample(*parts[:4])
 
     def reachable(self, points: np.ndarray) -> np.ndarray:
         """True where a point lies in the free component of a target (a path exists).

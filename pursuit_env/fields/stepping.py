@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
+from collections.abc import Callable
 
 import numpy as np
 
@@ -35,12 +36,30 @@ from .substeps import (
     batch_substeps,
     gather_levels,
     one_copy_substeps,
+    probe_copy_levels,
     probe_levels,
     stencil_of,
 )
 
 #: Most substeps one env step may take; beyond, the parameters are refused, not run.
 MAX_SUBSTEPS = 100_000
+
+#: ``U`` (as a fraction of ``C``) below which a probe of a stepped field reads the harmonic
+#: field of the same targets instead, value and gradient, with zero time derivatives.
+#:
+#: Why: the stepped ``U`` carries an absolute round-off of a few ``1e-16 C``, made near the
+#: targets (where ``U`` is of order ``C``) and carried everywhere by the waves; it does not
+#: shrink with ``U``. Along a corridor with Dirichlet walls ``U`` falls geometrically (1 m
+#: wide: about ``1e-114`` after 200 m at 1 m cells), so far enough away the stepped field
+#: is round-off alone and its gradient points anywhere (a wave pursuer 200 m down a spiral
+#: shuttled back and forth). Measured after 60 s at rest on a 200 m spiral, the largest
+#: ``U`` with a relative error above 1e-2 was 3e-15 (damping 1), 8e-17 (3), 7.5e-24 (12)
+#: and 6e-64 (30), while the error itself stayed below 7e-16 (tested in
+#: ``tests/fields/test_stepping.py``). The
+#: harmonic field (Green's functions, sums of one sign) keeps full relative precision
+#: there and is the stepped field's own static limit: with targets at rest the two agree
+#: to round-off. ``1e-12`` leaves a margin of over 1000 above the round-off.
+PRECISION_FLOOR = 1e-12
 
 
 class TimeSteppedField(PotentialField):
@@ -304,11 +323,51 @@ class TimeSteppedField(PotentialField):
     # ---------------------------------------------------------------- queries
 
     def probe(self, points: np.ndarray, *, time_derivative: bool = True) -> FieldSample:
-        """See :meth:`PotentialField.probe`; here one compiled call (:func:`probe_levels`)."""
+        """See :meth:`PotentialField.probe`; here one compiled call (:func:`probe_levels`).
+
+        Where ``U`` at a point is below :data:`PRECISION_FLOOR` ``* C`` the stepped field
+        has no relative precision left, and the point reads the harmonic field of the same
+        targets instead (see :data:`PRECISION_FLOOR`).
+        """
         p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
         last_dt = self._last_dt if time_derivative else 0.0
-        parts = probe_levels(self._grids, self._level_grid, p, self._sampling, last_dt, self.C)
-        return FieldSample(*parts)
+        *parts, u = probe_levels(self._grids, self._level_grid, p, self._sampling, last_dt, self.C)
+        sample = FieldSample(*parts)
+        low = u < PRECISION_FLOOR * self.C
+        if low.any():
+            self._harmonic._reset_trusted(self.targets, self._start)
+            _read_harmonic(sample, low, self._harmonic.probe(p[low], time_derivative=False))
+        return sample
+
+    def probe_copies(
+        self,
+        points: np.ndarray,
+        last_dt: np.ndarray,
+        targets_of: Callable[[int], np.ndarray],
+        *,
+        time_derivative: bool = True,
+    ) -> FieldSample:
+        """:meth:`probe` of every copy ``e`` at its points ``points[e]`` ``(B, m, 2)``, its
+        time derivatives over its own last step of ``last_dt[e]`` seconds (zeros where that
+        is 0, or everywhere with ``time_derivative=False``): shapes ``(B, m)`` and
+        ``(B, m, 2)``, in one compiled call (:func:`probe_copy_levels`).
+
+        ``targets_of(e)`` gives copy ``e``'s targets ``(k, 2)``, read only for a copy with a
+        point below :data:`PRECISION_FLOOR` (the harmonic field of its targets is solved
+        there, as :meth:`probe` does).
+        """
+        p = np.ascontiguousarray(points, dtype=float)
+        dts = np.ascontiguousarray(last_dt, dtype=float)
+        if not time_derivative:
+            dts = np.zeros_like(dts)
+        *parts, u = probe_copy_levels(self._grids, self._level_grid, p, self._sampling, dts, self.C)
+        sample = FieldSample(*parts)
+        low = u < PRECISION_FLOOR * self.C
+        for e in np.flatnonzero(low.any(axis=1)):
+            self._harmonic._reset_trusted(targets_of(e))
+            at = sample_rows(sample, e)
+            _read_harmonic(at, low[e], self._harmonic.probe(p[e][low[e]], time_derivative=False))
+        return sample
 
     def _u_at(self, flat: np.ndarray, previous: bool = False) -> np.ndarray:
         return self._u_at_copies(np.asarray(flat).reshape(1, -1), previous)[0]
@@ -318,3 +377,17 @@ class TimeSteppedField(PotentialField):
 
     def _u_grid(self) -> np.ndarray:
         return self._U.copy()
+
+
+def sample_rows(sample: FieldSample, e: int) -> FieldSample:
+    """Copy ``e`` of a :meth:`TimeSteppedField.probe_copies` sample, as views."""
+    return FieldSample(*(part[e] for part in vars(sample).values()))
+
+
+def _read_harmonic(sample: FieldSample, low: np.ndarray, harmonic: FieldSample) -> None:
+    """Write the harmonic probe ``harmonic`` into ``sample`` (in place) at the points
+    ``low``: its value and gradient, and zero time derivatives (a static field)."""
+    sample.value[low] = harmonic.value
+    sample.gradient[low] = harmonic.gradient
+    sample.time_derivative[low] = 0.0
+    sample.time_derivative_gradient[low] = 0.0

@@ -47,6 +47,7 @@ __all__ = [
     "explicit_substeps",
     "gather_levels",
     "one_copy_substeps",
+    "probe_copy_levels",
     "probe_levels",
     "stencil_of",
 ]
@@ -316,3 +317,30 @@ def probe_levels(grids, level_grid, points, sampling, last_dt, C):
     else:
         before = gather_levels(grids, level_grid, cells, True).reshape(flat.shape)
     return _probe_combine(now, before, flat, wgt, sampling, last_dt, C)
+
+
+@numba.njit(cache=True, nogil=True)
+def probe_copy_levels(grids, level_grid, points, sampling, last_dt, C):
+    """:func:`probe_levels` of every copy ``e`` at its points ``points[e]`` ``(B, m, 2)``,
+    each copy's time derivatives over its own last step ``last_dt[e]`` (zeros where it is
+    0): ``V``, ``grad V``, ``dV/dt``, ``grad dV/dt`` and ``U``, of shapes ``(B, m)`` and
+    ``(B, m, 2)``."""
+    B, m = points.shape[0], points.shape[1]
+    value = np.empty((B, m))
+    u = np.empty((B, m))
+    grad = np.empty((B, m, 2))
+    dv = np.empty((B, m))
+    dgrad = np.empty((B, m, 2))
+    for e in range(B):
+        flat, wgt = _stencil(points[e], sampling)
+        now = np.empty(flat.shape)
+        before = np.empty(flat.shape)
+        level = grids[e, level_grid[e, NOW]]
+        previous = grids[e, level_grid[e, BEFORE_STEP]]
+        for r in range(flat.shape[0]):
+            for t in range(flat.shape[1]):
+                now[r, t] = level[flat[r, t]]
+                before[r, t] = previous[flat[r, t]]
+        v, g, d, dg, ue = _probe_combine(now, before, flat, wgt, sampling, last_dt[e], C)
+        value[e], grad[e], dv[e], dgrad[e], u[e] = v, g, d, dg, ue
+    return value, grad, dv, dgrad, u

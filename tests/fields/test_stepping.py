@@ -238,3 +238,56 @@ def test_step_copies_takes_points_or_point_arrays():
     c.step(0.1, t[2])
     np.testing.assert_array_equal(a._grids[0], c._grids[0])  # copy 0 took its one target
     assert not np.array_equal(a._grids[0], b._grids[1])
+
+
+# --- the precision floor (PRECISION_FLOOR) --------------------------------------------------
+
+
+@pytest.mark.parametrize("damping", [1.0, 12.0])
+def test_the_stepped_fields_round_off_is_absolute_and_below_the_floor(damping):
+    """On a 200 m spiral of 1 m corridors with the target at rest, the wave field is the
+    harmonic one up to an absolute round-off far below ``PRECISION_FLOOR * C``; where ``U``
+    is above the floor the relative error is small, where it is far below it is not."""
+    from pursuit_env.fields.stepping import PRECISION_FLOOR
+    from pursuit_env.maps import lattice_point, lattice_spiral
+
+    ws = make_map("spiral", size=21, cell_size=0.5)
+    target = np.array(lattice_point(ws, lattice_spiral(21)[2]))
+    exact = HarmonicField(ws).reset(target).u
+    wave = WaveField(ws, wave_speed=10.0, damping=damping).reset(target)
+    for _ in range(300):
+        wave.step(0.1, target)
+    free = exact > 0
+    error = np.abs(wave.u - exact)[free]
+    assert error.max() < 1e-3 * PRECISION_FLOOR  # absolute, whatever U is
+    above = exact[free] >= PRECISION_FLOOR
+    assert (error[above] / exact[free][above]).max() < 1e-3
+    assert (error / exact[free]).max() > 1.0  # the far field is round-off alone
+
+
+def test_a_probe_below_the_floor_reads_the_harmonic_field():
+    from pursuit_env.fields.stepping import PRECISION_FLOOR
+    from pursuit_env.maps import lattice_point, lattice_spiral
+
+    ws = make_map("spiral", size=21, cell_size=0.5)
+    _, start, end = lattice_spiral(21)
+    target, far = np.array(lattice_point(ws, end)), np.array([lattice_point(ws, start)])
+    near = target[None] + [[0.0, 0.0]]
+    exact = HarmonicField(ws).reset(target)
+    for cls in (WaveField, DiffusionField):
+        f = cls(ws).reset(target)
+        for _ in range(50):
+            f.step(0.1, target)
+        assert exact.u[ws.cell_of(far[0])] < 1e-100 * PRECISION_FLOOR
+        got, want = f.probe(far), exact.probe(far, time_derivative=False)
+        np.testing.assert_array_equal(got.gradient, want.gradient)
+        np.testing.assert_array_equal(got.time_derivative, [0.0])
+        assert f.probe(near).value[0] < 0.5  # near the target: the stepped field itself
+        # the copies read the same
+        f.make_copies(2)
+        f.start_copy(0, target)
+        f.start_copy(1, target)
+        f.step_copies(0.1, [target, target])
+        both = f.probe_copies(np.stack([far, far]), np.array([0.1, 0.0]), lambda e: target[None])
+        np.testing.assert_array_equal(both.gradient[0], want.gradient)
+        np.testing.assert_array_equal(both.gradient[1], want.gradient)
