@@ -326,9 +326,7 @@ class PotentialField(ABC):
         shape = np.shape(points)[:-1]
         if self._last_dt == 0.0:
             return np.zeros(shape)
-        u_now, _ = self._sample(points)
-        u_prev, _ = self._sample(points, previous=True)
-        return (-(u_now - u_prev) / self._last_dt).reshape(shape)
+        return self.probe(np.reshape(points, (-1, 2))).time_derivative.reshape(shape)
 
     def probe(self, points: np.ndarray, *, time_derivative: bool = True) -> FieldSample:
         """Everything a controller reads at points ``(n, 2)``, from two samplings.
