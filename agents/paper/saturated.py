@@ -8,9 +8,9 @@ vehicle has a top speed, so here the descent is saturated there:
     x' = -k grad V * min(1, v_p / (k |grad V|)),   i.e.  speed = min(v_p, k |grad V|),
 
 with one gain ``k`` (m^2/s for ``V = 1`` on the walls) for the three fields. Each class is
-the package's field pursuer (its field and its ODE, :meth:`~agents.pursuers.FieldPursuer.
-direction`) with the last step, the heading, replaced; they play one env at a time (no
-batched form).
+the package's field pursuer (its field, its ODE :meth:`~agents.pursuers.FieldPursuer.
+direction`, its terminal guidance) with the last step, the heading, replaced; they play
+one env at a time (no batched form).
 """
 
 from __future__ import annotations
@@ -46,28 +46,36 @@ def saturated_velocity(direction: np.ndarray, gain: float, top_speed: float) -> 
 
 
 class _Saturated:
-    """Mixin: a :class:`~agents.pursuers.FieldPursuer` whose speed is ``min(v_p, k |g|)``."""
+    """Mixin: a :class:`~agents.pursuers.FieldPursuer` whose speed is ``min(v_p, k |g|)``.
+
+    Only the heading changes (:meth:`headings`, eq. 39 in the package's pursuers): the
+    field, the ODE, the reachability check and the terminal guidance next to the target
+    are the field pursuer's own (:meth:`~agents.pursuers.FieldPursuer._decide`).
+    """
 
     def __init__(self, *, gain: float = GAIN, **kwargs) -> None:
         super().__init__(**kwargs)  # type: ignore[call-arg]
         self.gain = positive("gain", gain)
         self.params["gain"] = self.gain  # type: ignore[attr-defined]
+        self._top_speed = 1.0
 
     def batch_player(self, sim, agent_id, *, threads: int = 1):  # noqa: ANN001
         return None  # the batched form normalises (eq. 39); play one copy at a time
 
-    def _decide(self, view: SimView) -> np.ndarray:
-        pos = view.positions[self.index][None]  # type: ignore[attr-defined]
-        field = self.field  # type: ignore[attr-defined]
-        if (
-            not self._started  # type: ignore[attr-defined]
-            or len(self._targets(view)) == 0  # type: ignore[attr-defined]
-            or not field.reachable(pos)[0]
-        ):
-            return np.zeros(2)
-        sample = field.probe(pos, time_derivative=self.uses_time_derivative)  # type: ignore[attr-defined]
-        g = self.direction(sample)  # type: ignore[attr-defined]
-        return saturated_velocity(g, self.gain, float(view.speeds[self.index]))  # type: ignore[attr-defined]
+    def _setup(self, view: SimView) -> None:
+        super()._setup(view)  # type: ignore[misc]
+        self._top_speed = float(view.speeds[self.index])  # type: ignore[attr-defined]
+
+    def headings(self, sample, chase: np.ndarray | None = None) -> np.ndarray:  # noqa: ANN001
+        """The saturated descent at each probed point: ``(n, 2)`` actions (fractions of the
+        top speed, norm <= 1); with ``chase``, zero for the copies not chasing."""
+        g = np.asarray(self.direction(sample), dtype=float).reshape(-1, 2)  # type: ignore[attr-defined]
+        out = np.array([saturated_velocity(v, self.gain, self._top_speed) for v in g])
+        if chase is None:
+            return out
+        res = np.zeros((chase.size, 2))
+        res[chase] = out.reshape(chase.size, 2)[chase]
+        return res
 
 
 class SaturatedHarmonic(_Saturated, HarmonicPursuer):
