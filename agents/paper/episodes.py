@@ -10,7 +10,7 @@ on the number of processes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -35,6 +35,7 @@ __all__ = [
     "ring_room",
     "ring_starts",
     "saddle_lever",
+    "warm_up",
 ]
 
 #: The old scenario A corridor as ``(x0, x1, y0, y1)``: 20 m long, 3 m wide, open at both
@@ -194,9 +195,29 @@ def play(run: Run) -> Episode:
     return run_episode(env, policies, seed=run.seed, options=options)
 
 
+def warm_up(runs: list[Run], steps: int = 3) -> int:
+    """Play ``steps`` steps of each distinct policy pairing of ``runs`` here, and discard them.
+
+    Every compiled kernel those episodes reach is then in numba's on-disk cache before a
+    pool starts, so the workers load it instead of compiling it side by side: two
+    processes that compile different specialisations of one kernel at once can write the
+    same cache entry, after which a load returns the wrong machine code (seen as
+    ``NRT_adapt_ndarray_to_python: 'descr' is NULL``). Returns the pairings played.
+    """
+    seen = set()
+    for r in runs:
+        key = (r.pursuer, r.pursuer_kw, r.target, r.target_kw, r.map, r.starts, r.terminate)
+        if key not in seen:
+            seen.add(key)
+            play(replace(r, max_cycles=min(r.max_cycles, steps)))
+    return len(seen)
+
+
 def play_all(runs: list[Run], processes: int) -> list[Episode]:
-    """The episodes of ``runs``, in order (``processes`` > 1: in a fresh worker pool)."""
+    """The episodes of ``runs``, in order (``processes`` > 1: in a fresh worker pool,
+    after a :func:`warm_up` here)."""
     if processes > 1:
+        warm_up(runs)
         with fresh_worker_pool(processes) as ex:
             return list(ex.map(play, runs, chunksize=1))
     return [play(r) for r in runs]
