@@ -64,6 +64,9 @@ from agents.paper.scenarios import (
 )
 from pursuit_env.cli import ArgsParser, arg, int_at_least, positive_int
 
+#: The protocol's episode length in steps of 0.1 s (90 s).
+PROTOCOL_CYCLES = 900
+
 
 @dataclass(frozen=True)
 class Args:
@@ -78,7 +81,11 @@ class Args:
         f"{TUNING_SEEDS[0]}..{TUNING_SEEDS[-1]})",
         type=int_at_least(0),
     )
-    max_cycles: int = arg(900, help="steps of 0.1 s per episode (>= 1)", type=positive_int)
+    max_cycles: int = arg(
+        PROTOCOL_CYCLES,
+        help=f"steps of 0.1 s per episode (>= 1; {PROTOCOL_CYCLES} for a verdict)",
+        type=positive_int,
+    )
     out_dir: str = arg("results/paper", help="where the figures, results.md and results.json go")
     processes: int = arg(2, help="worker processes (>= 1)", type=positive_int)
     quick: bool = arg(False, help="smoke run, no verdicts: 2 seeds, 30 s episodes, a 2-point sweep")
@@ -103,7 +110,17 @@ def main(argv: list[str] | None = None) -> int:
             f"argument --seed-start: the verdict seeds {seeds[0]}..{seeds[-1]} meet the tuning "
             f"seeds {TUNING_SEEDS[0]}..{TUNING_SEEDS[-1]}; choose seeds disjoint from them"
         )
-    verdicts = not args.quick and n_seeds >= VERDICT_SEEDS
+    # The protocol's verdicts need its seeds per cell and its episode length.
+    why_not = [
+        reason
+        for reason, off in (
+            ("--quick", args.quick),
+            (f"{n_seeds} seeds < {VERDICT_SEEDS}", n_seeds < VERDICT_SEEDS),
+            (f"{max_cycles} steps != {PROTOCOL_CYCLES}", max_cycles != PROTOCOL_CYCLES),
+        )
+        if off
+    ]
+    verdicts = not why_not
     out = Path(args.out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -112,8 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     ctx = Context(seeds, args.processes, max_cycles)
     if not verdicts:
         print(
-            f"smoke run ({n_seeds} seeds < {VERDICT_SEEDS}, or --quick): every file is written, "
-            "no verdict is given"
+            f"smoke run ({', '.join(why_not)}): every file is written, no verdict is given "
+            "(docs/paper/protocol.md)"
         )
     t0 = time.perf_counter()
     claims: list[Claim] = []

@@ -68,7 +68,7 @@ def test_quick_run_writes_every_file_and_says_it_gives_no_verdicts(tmp_path, cap
     assert not set(meta["seeds"]) & set(meta["tuning_seeds"])
     assert meta["verdicts"] is False and meta["quick"] is True
     md = (tmp_path / "results.md").read_text()
-    assert "Smoke run (2 seeds): no verdicts" in md and "**holds**" not in md
+    assert "Smoke run (2 seeds, 300 steps): no verdicts" in md and "**holds**" not in md
     assert md.count("smoke run, no verdict)") == len(claims)
     assert len(res["sensitivity"]) == 2
     assert res["meta"]["command"] == f"python scripts/reproduce_paper.py {' '.join(argv)}"

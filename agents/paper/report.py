@@ -124,8 +124,9 @@ def write_results(
     md = []
     if not verdicts:
         md += [
-            f"**Smoke run ({len(seeds)} seeds): no verdicts.** The protocol needs at least 20 "
-            "seeds per cell; this run only checks that every step of the script works.",
+            f"**Smoke run ({len(seeds)} seeds, {meta['max_cycles']} steps): no verdicts.** The "
+            "protocol needs at least 20 seeds per cell and 900 steps; this run only checks that "
+            "every step of the script works.",
             "",
         ]
     md += [

@@ -218,7 +218,7 @@ def test_results_tables_split_primary_verdicts_from_variants_and_a_smoke_run_say
         "verdicts": False,
     }
     md = write_results(claims, {}, sweep, meta, tmp_path)
-    assert "Smoke run (2 seeds): no verdicts" in md and "**holds**" not in md
+    assert "Smoke run (2 seeds, 30 steps): no verdicts" in md and "**holds**" not in md
     primary, crossed = md.split("Crossed variants")
     assert primary.count("| B | 17 |") == 1 and "walls=absorbing" in crossed
     res = strict_json(tmp_path / "results.json")
