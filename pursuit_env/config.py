@@ -72,6 +72,11 @@ class EnvConfig:
     #: Options of the preset, e.g. ``{"seed": 3, "cell_size": 0.5}``. The map is built once
     #: per env, not per reset, so its factorisations are reused across episodes.
     map_options: Mapping[str, Any] = field(default_factory=dict)
+    #: ``None`` (one map), or a pool of layout seeds of a seeded preset (``cluttered``,
+    #: ``maze``): each reset draws one uniformly with the reset's RNG and plays on that
+    #: map, built on first use with ``map_options`` and kept, with its factorisations, for
+    #: the :data:`MAP_CACHE` most recently used seeds. For training across maps.
+    map_seeds: Sequence[int] | None = None
     n_pursuers: int = 1
     n_evaders: int = 1
     #: Top speed in m/s (at most 1000): one number per team, or a sequence with one per agent.
@@ -119,6 +124,8 @@ class EnvConfig:
                 "map_options apply to preset names only; the Workspace is already built"
             )
         set_("map_options", dict(self.map_options))
+        if self.map_seeds is not None:
+            set_("map_seeds", check_map_seeds(self.map_seeds, self.map, self.map_options))
         set_("n_pursuers", _count("n_pursuers", self.n_pursuers))
         set_("n_evaders", _count("n_evaders", self.n_evaders))
         set_("pursuer_speed", _speeds("pursuer_speed", self.pursuer_speed, self.n_pursuers))
@@ -170,6 +177,35 @@ class EnvConfig:
         if unknown:
             raise TypeError(f"unknown configuration key(s) {unknown}; allowed: {allowed}")
         return cls(**cfg)
+
+
+#: Maps an env keeps built (with their factorisations) when ``map_seeds`` is set: about
+#: 1-100 MB each at 128 x 128 cells, depending on the fields played on it.
+MAP_CACHE = 8
+#: The presets that take a layout seed (``map_seeds`` needs one of them).
+SEEDED_MAPS = ("cluttered", "maze")
+
+
+def check_map_seeds(seeds: Any, map_: Any, map_options: Mapping[str, Any]) -> tuple[int, ...]:
+    """Validate ``map_seeds``: a non-empty sequence of integers >= 0 for a seeded preset
+    whose ``map_options`` give no ``seed``; returns it as a tuple of ints."""
+    if not isinstance(map_, str) or map_ not in SEEDED_MAPS:
+        shown = map_ if isinstance(map_, str) else type(map_).__name__
+        raise ValueError(
+            f"map_seeds needs a seeded preset map, one of {list(SEEDED_MAPS)}; got map={shown!r}"
+        )
+    if "seed" in map_options:
+        raise ValueError("map_seeds and map_options['seed'] both set the layout; give one of them")
+    if isinstance(seeds, np.ndarray):
+        seeds = seeds.tolist()
+    if isinstance(seeds, str | bytes) or not isinstance(seeds, Sequence) or len(seeds) == 0:
+        raise ValueError(f"map_seeds must be a non-empty list of integers >= 0, got {seeds!r}")
+    out = []
+    for s in seeds:
+        if isinstance(s, bool | np.bool_) or not isinstance(s, numbers.Integral) or s < 0:
+            raise ValueError(f"map_seeds must hold integers >= 0, got {s!r} in {list(seeds)!r}")
+        out.append(int(s))
+    return tuple(out)
 
 
 def check_starts(starts: Any, ids: Sequence[str]) -> dict[str, tuple[float, float]]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from collections import OrderedDict
 from collections.abc import Mapping
 from typing import Any
 
@@ -11,7 +12,8 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from . import motion
-from .config import EnvConfig, check_starts
+from .config import MAP_CACHE, EnvConfig, check_starts
+from .maps import make_map
 from .observations import (
     FieldFeatures,
     RayCaster,
@@ -23,6 +25,7 @@ from .observations import (
 )
 from .sim import PursuitSim, SimView, build_workspace, sink_radius
 from .step import advance, agent_infos, check_actions, summaries
+from .workspace import Workspace
 
 __all__ = ["PursuitEvasionEnv"]
 
@@ -86,7 +89,14 @@ class PursuitEvasionEnv(ParallelEnv):
     def __init__(self, **cfg: Any) -> None:
         self.config = EnvConfig.from_kwargs(**cfg)
         self.render_mode = self.config.render_mode
-        self.workspace = build_workspace(self.config)
+        self._maps: OrderedDict[int, Workspace] = OrderedDict()  # map_seeds: built maps, LRU
+        #: The layout seed of the map being played (``map_seeds``), else None.
+        self.map_seed: int | None = None
+        if self.config.map_seeds is None:
+            self.workspace = build_workspace(self.config)
+        else:
+            self.map_seed = self.config.map_seeds[0]
+            self.workspace = self._map(self.map_seed)
         self.sim = PursuitSim(self.config, self.workspace)
         self.possible_agents = list(self.config.agent_ids)
         self.agents: list[str] = []
@@ -133,6 +143,9 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"reset() ignores unknown option(s) {sorted(options)}; known: ['starts']",
                 stacklevel=2,
             )
+        if self.config.map_seeds is not None:
+            seeds = self.config.map_seeds
+            self._play_on(seeds[int(self._rng.integers(len(seeds)))])
         self.sim.reset(self.sim.sample_starts(self._rng, starts))
         self._view = None
         self.agents = list(self.possible_agents)
@@ -149,6 +162,30 @@ class PursuitEvasionEnv(ParallelEnv):
         return dict(zip(self.possible_agents, obs, strict=True)), dict(
             zip(self.possible_agents, infos, strict=True)
         )
+
+    def _map(self, seed: int) -> Workspace:
+        """The map of layout ``seed`` (``map_seeds``): built on first use, then kept for
+        the :data:`~pursuit_env.config.MAP_CACHE` most recently used seeds."""
+        ws = self._maps.pop(seed, None)
+        if ws is None:
+            ws = make_map(self.config.map, seed=seed, **self.config.map_options)
+        self._maps[seed] = ws
+        while len(self._maps) > MAP_CACHE:
+            self._maps.popitem(last=False)
+        return ws
+
+    def _play_on(self, seed: int) -> None:
+        """Switch to the map of layout ``seed``: the simulator and what reads the map."""
+        ws = self._map(seed)
+        self.map_seed = seed
+        if ws is self.workspace:
+            return
+        self.workspace = ws
+        self.sim = PursuitSim(self.config, ws)
+        self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)
+        self._field_features = FieldFeatures(self.sim) if self.config.observe_field else None
+        self._renderer = None
+        self._render_field = None
 
     def _validate_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         """The ``(N, 2)`` float64 actions of a step, scaled onto the unit disc (0 for agents

@@ -37,7 +37,8 @@ class Episode:
         Whether any agent started with no opponent reachable.
     seed : int or None
     config : dict
-        The env configuration (the map as its name).
+        The env configuration (the map as its name; with ``map_seeds``, ``map_seed`` is
+        the layout this episode drew).
     """
 
     agent_ids: tuple[str, ...]
@@ -140,6 +141,8 @@ def run_episode(
     ct = core.sim.capture_times
     capture_times = {ids[n_p + j]: (None if np.isnan(t) else float(t)) for j, t in enumerate(ct)}
     cfg = {k: (v if not hasattr(v, "occupancy") else v.name) for k, v in vars(core.config).items()}
+    if getattr(core, "map_seed", None) is not None:  # the layout drawn from map_seeds
+        cfg["map_seed"] = core.map_seed
     return Episode(
         agent_ids=ids,
         dt=core.config.dt,

@@ -968,3 +968,64 @@ def test_supersuit_stable_baselines3_ppo():
     actions, _ = model.predict(obs)
     assert actions.shape == (2, 2)
     venv.close()
+
+
+# --- map_seeds: a pool of layouts, one drawn per reset ---------------------------------------
+
+
+def test_map_seeds_draw_a_layout_per_reset_reproducibly_and_keep_a_bounded_cache():
+    from pursuit_env.config import MAP_CACHE
+    from pursuit_env.maps import make_map
+
+    seeds = list(range(20, 20 + MAP_CACHE + 3))
+    env = pursuit_evasion_v0.parallel_env(map_seeds=seeds, max_cycles=5)
+    drawn = []
+    for s in range(40):
+        env.reset(seed=s)
+        drawn.append(env.map_seed)
+        assert env.workspace is env.sim.workspace
+        np.testing.assert_array_equal(
+            env.workspace.occupancy, make_map("cluttered", seed=env.map_seed).occupancy
+        )
+        assert env.workspace.is_free(env.sim.positions).all()
+    assert set(drawn) <= set(seeds) and len(set(drawn)) > MAP_CACHE
+    assert len(env._maps) <= MAP_CACHE
+    again = pursuit_evasion_v0.parallel_env(map_seeds=seeds, max_cycles=5)
+    for s in range(40):
+        again.reset(seed=s)
+        assert again.map_seed == drawn[s]  # a seed gives the same layout and starts
+    # one reset RNG per episode: the same draw as a fresh env given the same seed
+    fresh = pursuit_evasion_v0.parallel_env(map_seeds=seeds, max_cycles=5)
+    fresh.reset(seed=7)
+    assert fresh.map_seed == drawn[7]
+
+
+def test_map_seeds_observations_match_the_fixed_map_env():
+    """An episode on a drawn layout is the episode of an env built on that layout (the
+    draw comes first from the reset RNG, so starts differ; compare with the same starts)."""
+    env = pursuit_evasion_v0.parallel_env(map_seeds=[5, 6], max_cycles=5, observe_field=True)
+    obs, _ = env.reset(seed=3)
+    fixed = pursuit_evasion_v0.parallel_env(
+        map_options={"seed": env.map_seed}, max_cycles=5, observe_field=True
+    )
+    starts = {a: tuple(p) for a, p in zip(env.possible_agents, env.sim.positions, strict=True)}
+    obs2, _ = fixed.reset(seed=0, options={"starts": starts})
+    for a in obs:
+        np.testing.assert_array_equal(obs[a], obs2[a])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"map_seeds": []}, "map_seeds must be a non-empty list"),
+        ({"map_seeds": [1.5]}, "map_seeds must hold integers >= 0"),
+        ({"map_seeds": [True]}, "map_seeds must hold integers >= 0"),
+        ({"map_seeds": [-1]}, "map_seeds must hold integers >= 0"),
+        ({"map_seeds": "12"}, "map_seeds must be a non-empty list"),
+        ({"map": "open", "map_seeds": [1]}, "map_seeds needs a seeded preset map"),
+        ({"map_options": {"seed": 1}, "map_seeds": [1]}, "give one of them"),
+    ],
+)
+def test_bad_map_seeds_name_the_key(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        pursuit_evasion_v0.parallel_env(**kwargs)
