@@ -15,7 +15,12 @@ actions it is given. :mod:`agents.envs` wraps it with a learner and scripted opp
 (``"WavePursuer"``) and names are resolved by :mod:`agents`, which this package never
 imports.
 
-Not supported: rendering and ``observe_field=True`` (use one env per copy for those).
+With ``observe_field=True`` the field features of every copy are solved in turn by one
+:class:`~pursuit_env.observations.FieldFeatures` (quasi-stationary harmonic fields, re-solved
+from each copy's positions), the same numbers as the single env's.
+
+Not supported: rendering (use one env per copy for pictures) and ``map_seeds`` (every copy
+plays one map; a ``ValueError`` names the key).
 """
 
 from __future__ import annotations
@@ -28,7 +33,13 @@ from gymnasium import spaces
 from . import motion
 from ._validate import positive_int
 from .config import EnvConfig
-from .observations import RayCaster, batch_observations, box, observation_size
+from .observations import (
+    FieldFeatures,
+    RayCaster,
+    batch_observations,
+    box,
+    observation_size,
+)
 from .sim import PursuitSim, build_workspace
 from .step import advance, agent_infos, summaries
 
@@ -44,7 +55,7 @@ class BatchedCopies:
         Copies ``B``.
     **cfg
         The env's configuration keys (:class:`~pursuit_env.config.EnvConfig`), shared by
-        every copy; ``render_mode`` and ``observe_field=True`` are refused.
+        every copy; ``render_mode`` and ``map_seeds`` are refused (``ValueError``).
 
     Attributes
     ----------
@@ -60,25 +71,27 @@ class BatchedCopies:
         B = positive_int("num_envs", num_envs)
         if cfg.get("render_mode") is not None:
             raise ValueError("the batched envs do not render; use SingleAgentEnv for pictures")
+        if cfg.get("map_seeds") is not None:
+            raise ValueError(
+                "map_seeds is not supported by the batched envs yet (every copy plays one "
+                "map); use SubprocVecEnv over SingleAgentEnv, or one map"
+            )
         self.num_envs = B
         self.config = EnvConfig.from_kwargs(**cfg)
-        if self.config.observe_field:
-            raise ValueError(
-                "observe_field=True is not supported by the batched envs; use SubprocVecEnv "
-                "over SingleAgentEnv"
-            )
         self.workspace = build_workspace(self.config)
         self.sim = PursuitSim(self.config, self.workspace, batch=B)
         self.possible_agents = list(self.config.agent_ids)
         n = len(self.possible_agents)
         self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)
+        self._field = FieldFeatures(self.sim) if self.config.observe_field else None
         self._v_ref = float(max(self.config.speeds))
         self._horizon = self.config.max_cycles * self.config.dt
         self._every = np.ones(B, dtype=bool)
         self._every.setflags(write=False)
         self.gone = np.zeros((B, n), dtype=bool)
         self._d_nearest = np.zeros((B, self.config.n_evaders))
-        self.obs = np.zeros((B, n, observation_size(n, self.config.n_rays)), np.float32)
+        size = observation_size(n, self.config.n_rays, self.config.observe_field)
+        self.obs = np.zeros((B, n, size), np.float32)
         self.observation_space = box(self.obs.shape[-1])
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
@@ -96,7 +109,7 @@ class BatchedCopies:
     def observe(self) -> np.ndarray:
         """Every agent's observation ``(B, N, obs)`` float32 (kept in :attr:`obs`)."""
         self.obs = batch_observations(
-            self.sim, self._rays, self._v_ref, self._horizon, dtype=np.float32
+            self.sim, self._rays, self._v_ref, self._horizon, dtype=np.float32, field=self._field
         )
         return self.obs
 

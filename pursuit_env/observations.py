@@ -279,7 +279,10 @@ class FieldFeatures:
 
     One quasi-stationary :class:`~pursuit_env.fields.HarmonicField` per team (sinks: the
     other team's active agents), solved when the observation is built; the fields share
-    the map's factorisation with every other harmonic field on it.
+    the map's factorisation with every other harmonic field on it. In a sim of ``B``
+    copies the same two fields are re-solved for each copy in turn (``features(e)``):
+    the field is quasi-stationary, so a solve depends only on that copy's positions, and
+    copy ``e`` gets the features a sim of that copy alone would, bit for bit.
     """
 
     def __init__(self, sim: PursuitSim) -> None:
@@ -289,18 +292,20 @@ class FieldFeatures:
         self.sim = sim
         self.fields = [HarmonicField(sim.workspace, target_radius=radius) for _ in range(2)]
 
-    def __call__(self) -> np.ndarray:
-        """``(N, FIELD_SIZE)``: unit descent direction and reachable flag of every agent."""
+    def __call__(self, e: int = 0) -> np.ndarray:
+        """``(N, FIELD_SIZE)``: unit descent direction and reachable flag of every agent
+        of copy ``e`` (default 0, the single env's)."""
         sim = self.sim
         n_p = sim.n_pursuers
+        positions, active = sim.batch_positions[e], sim.batch_active[e]
         out = np.zeros((len(sim.agent_ids), FIELD_SIZE))
         teams = ((slice(0, n_p), slice(n_p, None)), (slice(n_p, None), slice(0, n_p)))
         for field, (rows, opp) in zip(self.fields, teams, strict=True):
-            targets = sim.positions[opp][sim.active[opp]]
+            targets = positions[opp][active[opp]]
             if len(targets) == 0:
                 continue
             field.reset(targets)
-            pos = sim.positions[rows]
+            pos = positions[rows]
             direction = np.empty((len(pos), 2))
             unit_vectors(np.ascontiguousarray(-field.gradient(pos)), NORM_GUARD, direction)
             out[rows, FIELD_DIRECTION : FIELD_DIRECTION + 2] = direction
@@ -316,12 +321,7 @@ def observations(
     field: FieldFeatures | None = None,
 ) -> np.ndarray:
     """Observations of every agent, ``(N, size)`` float32 (rows of inactive agents too)."""
-    extra = FIELD_SIZE if field is not None else 0
-    out = batch_observations(sim, rays, v_ref, horizon, extra=extra, dtype=np.float32)[0]
-    if field is not None:
-        layout = ObservationLayout(len(sim.agent_ids), rays.n_rays, field=True)
-        out[:, layout.field_features] = np.clip(field(), -1.0, 1.0)
-    return out
+    return batch_observations(sim, rays, v_ref, horizon, dtype=np.float32, field=field)[0]
 
 
 def batch_observations(
@@ -331,18 +331,43 @@ def batch_observations(
     horizon: float,
     extra: int = 0,
     dtype: type = np.float64,
+    field: FieldFeatures | None = None,
 ) -> np.ndarray:
-    """Observations of every agent of every copy of a batched sim, ``(B, N, size +
-    extra)`` in [-1, 1] (the ``extra`` trailing entries left 0): float64, or float32 with
-    ``dtype=np.float32`` (the float64 values rounded, as ``astype`` does)."""
+    """Observations of every agent of every copy of a batched sim.
+
+    Parameters
+    ----------
+    sim : PursuitSim
+        ``B`` copies.
+    rays : RayCaster
+    v_ref, horizon : float
+        The largest top speed and ``max_cycles * dt`` (see the module's table).
+    extra : int
+        Trailing entries left 0.
+    dtype : type
+        float64, or float32 (the float64 values rounded, as ``astype`` does).
+    field : FieldFeatures, optional
+        With it, the ``FIELD_SIZE`` field features after the rays, of every copy
+        (``field(e)``, clipped to [-1, 1]; ``observe_field=True``).
+
+    Returns
+    -------
+    (B, N, size + extra) array
+        In [-1, 1]; ``size`` is :func:`observation_size` (with the field, if given).
+    """
     n = len(sim.agent_ids)
-    out = np.empty((sim.batch, n, observation_size(n, rays.n_rays) + extra), dtype=dtype)
+    size = observation_size(n, rays.n_rays, field is not None) + extra
+    out = np.empty((sim.batch, n, size), dtype=dtype)
     state = (
         sim.batch_positions, sim.batch_velocities, sim.batch_active, sim.batch_captured,
         sim.batch_capture_times, sim.batch_step_count,
     )  # an AgentStates, plain  # fmt: skip
     scales = (sim.n_pursuers, v_ref, sim.config.dt, horizon)  # ObservationScales, plain
     observe(state, scales, rays.fan, rays.grid, out)
+    if field is not None:
+        features = ObservationLayout(n, rays.n_rays, field=True).field_features
+        for e in range(sim.batch):
+            out[e, :, features] = np.clip(field(e), -1.0, 1.0)
     return out
 
 

@@ -12,10 +12,13 @@ from pursuit_env.step import check_actions
 CFG = dict(map="open", n_pursuers=2, n_evaders=2, max_cycles=60, pursuer_speed=1.5)
 
 
-def test_each_copy_equals_the_parallel_env_with_the_same_actions():
+@pytest.mark.parametrize("observe_field", [False, True], ids=["rays", "field"])
+def test_each_copy_equals_the_parallel_env_with_the_same_actions(observe_field):
     B, seeds = 3, (4, 5, 6)
-    core = BatchedCopies(B, **CFG)
-    envs = [pursuit_evasion_v0.parallel_env(**CFG) for _ in range(B)]
+    cfg = dict(CFG, observe_field=observe_field)
+    core = BatchedCopies(B, **cfg)
+    envs = [pursuit_evasion_v0.parallel_env(**cfg) for _ in range(B)]
+    assert core.observation_space == envs[0].observation_space("pursuer_0")
     obs = [env.reset(seed=s)[0] for env, s in zip(envs, seeds, strict=True)]
     for e, s in enumerate(seeds):
         core.reset_copy(e, s)
@@ -49,6 +52,8 @@ def test_each_copy_equals_the_parallel_env_with_the_same_actions():
                     np.testing.assert_array_equal(value, infos[e][i][key])
             ended += not env.agents
     assert ended >= 1  # a copy finished and stood still while the others ran
+    if observe_field:  # the features were compared, and they are not all zero
+        assert np.abs(batch_obs[..., -3:-1]).max() > 0.5
 
 
 def test_refusals():
@@ -56,8 +61,8 @@ def test_refusals():
         BatchedCopies(0)
     with pytest.raises(ValueError, match="render"):
         BatchedCopies(2, render_mode="rgb_array")
-    with pytest.raises(ValueError, match="observe_field"):
-        BatchedCopies(2, observe_field=True)
+    with pytest.raises(ValueError, match="map_seeds"):
+        BatchedCopies(2, map="cluttered", map_seeds=[1, 2])
     with pytest.raises(TypeError, match="mapp"):
         BatchedCopies(2, mapp="open")
 

@@ -16,8 +16,10 @@ plays exactly the episodes of :class:`~agents.envs.SingleAgentEnv` seeded ``s + 
 (``tests/agents/test_envs_batched.py`` checks observations, rewards, dones and infos for
 equality, not closeness).
 
-Not supported here (use one ``SingleAgentEnv`` per copy): rendering and
-``observe_field=True``.
+``observe_field=True`` is supported: the field features of every copy are solved in turn
+(:class:`pursuit_env.observations.FieldFeatures`), the same numbers as the single env's.
+Not supported here (use one ``SingleAgentEnv`` per copy): rendering and ``map_seeds``
+(refused with a ``ValueError`` naming the key).
 
 Example
 -------

@@ -98,6 +98,33 @@ def test_per_copy_opponents_equal_separate_envs():
     assert_same_run(3, 60, learner="pursuer_0", opponents="HarmonicEvader", max_cycles=50)
 
 
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(learner="evader_0", opponents="WavePursuer"),
+        dict(learner="pursuer_0", opponents="HarmonicEvader", pursuer_speed=1.5),
+        dict(
+            learner="evader_1",
+            n_evaders=2,
+            n_pursuers=2,
+            opponents={
+                "pursuer_0": "WavePursuer",
+                "pursuer_1": "HarmonicPursuer",
+                "evader_0": "RandomEvader",
+            },
+            pursuer_speed=1.4,
+            capture_radius=1.0,
+        ),
+    ],
+    ids=["evader", "pursuer", "two-teams"],
+)
+def test_observe_field_batch_equals_separate_envs(kw):
+    ended = assert_same_run(3, 70, max_cycles=30, observe_field=True, **kw)
+    assert ended >= 3
+    v = BatchedPursuitEnv(2, observe_field=True, **kw)
+    assert v.observation_space == SingleAgentEnv(observe_field=True, **kw).observation_space
+
+
 def test_two_pursuers_one_learner():
     kw = dict(n_pursuers=2, learner="evader_0", opponents="WavePursuer", map="open")
     assert_same_run(2, 50, max_cycles=30, **kw)
@@ -114,8 +141,10 @@ def test_bad_arguments_are_refused():
         BatchedPursuitEnv(0)
     with pytest.raises(ValueError, match="threads"):
         BatchedPursuitEnv(2, threads=0)
-    with pytest.raises(ValueError, match="observe_field"):
-        BatchedPursuitEnv(2, observe_field=True)
+    with pytest.raises(ValueError, match="map_seeds"):
+        BatchedPursuitEnv(2, map="cluttered", map_seeds=[3, 4])
+    with pytest.raises(ValueError, match="map_seeds"):
+        BatchedPursuitVectorEnv(2, map="cluttered", map_seeds=[3, 4])
     with pytest.raises(ValueError, match="render"):
         BatchedPursuitEnv(2, render_mode="rgb_array")
     with pytest.raises(ValueError, match="learner"):
@@ -161,8 +190,11 @@ def _same_vector_infos(a: dict, b: dict) -> None:
 def test_gymnasium_vector_env_equals_sync_vector_env(mode):
     import gymnasium
 
+    field = mode == "SAME_STEP"  # observe_field on in one of the two modes
     mode = getattr(gymnasium.vector.AutoresetMode, mode)
-    kw = dict(learner="evader_0", opponents="WavePursuer", max_cycles=30, map="open")
+    kw = dict(
+        learner="evader_0", opponents="WavePursuer", max_cycles=30, map="open", observe_field=field
+    )
     ref = gymnasium.vector.SyncVectorEnv(
         [lambda: SingleAgentEnv(**kw) for _ in range(3)], autoreset_mode=mode
     )
