@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -273,3 +275,66 @@ def test_observation_shape_mismatch_is_a_clear_error():
 def test_importing_agents_does_not_import_torch():
     code = "import sys, agents; assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+#: A parent that has started torch's intra-op thread pool, then plays a benchmark of a
+#: [128, 128] LearnedPolicy in 2 worker processes (the issue-18 hang: forked workers of
+#: such a parent wait forever inside ``Linear.forward``). A script with a main guard, as
+#: a forkserver or spawn worker imports the parent's main module.
+POOL_AFTER_TORCH = """
+import sys
+from pathlib import Path
+
+import gymnasium
+import stable_baselines3 as sb3
+import torch
+
+import agents
+import pursuit_env  # noqa: F401
+from agents import benchmark
+
+
+def main():
+    out = Path(sys.argv[1])
+    torch.set_num_threads(2)
+    env = gymnasium.make("PursuitEnv/Evade-v0", map="open", max_cycles=30)
+    sb3.PPO("MlpPolicy", env, policy_kwargs=dict(net_arch=[128, 128]), seed=0).save(out / "big.zip")
+    mlp = torch.nn.Sequential(torch.nn.Linear(128, 128), torch.nn.Tanh(), torch.nn.Linear(128, 128))
+    with torch.no_grad():
+        mlp(torch.randn(4096, 128))  # torch's intra-op thread pool runs in this process now
+    agents.LearnedPolicy(out / "big.zip")  # as scripts/benchmark.py checks a spec
+    spec = f"LearnedPolicy:path={out / 'big.zip'}"
+    jobs = [benchmark.Job("WavePursuer", spec, "open", 1.0, s, 30, True) for s in range(4)]
+    got = []
+    assert not benchmark.run_local(jobs, 2, str(out), got.append) and len(got) == 4
+    print("played", len(got))
+
+
+if __name__ == "__main__":
+    main()
+"""
+
+
+def test_a_pool_of_learned_policies_after_torch_threads_started_does_not_hang(tmp_path):
+    """Issue 18 item 8: the pools start workers by forkserver (agents.pool), not fork.
+
+    Forcing ``fork`` in agents.benchmark's pool makes this script hang (checked by hand: no
+    episode after 90 s; about 11 s with forkserver on the shared 2 cores).
+    """
+    script = tmp_path / "pool_after_torch.py"
+    script.write_text(POOL_AFTER_TORCH)
+    with subprocess.Popen(
+        [sys.executable, str(script), str(tmp_path)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group: a hung run's workers end with it
+    ) as proc:
+        try:
+            out, err = proc.communicate(timeout=180)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            pytest.fail("the benchmark's pool hung after torch started its threads in the parent")
+    assert proc.returncode == 0 and "played 4" in out, err
