@@ -45,6 +45,7 @@ __all__ = [
     "describe",
     "episode_key",
     "heatmap",
+    "map_layout",
     "markdown",
     "play",
     "read_episodes",
@@ -108,10 +109,50 @@ def build(spec: str, root: str | None = None) -> Policy:
     return agents.make_policy(name, **kwargs)
 
 
+def map_layout(spec: str, seed: int) -> tuple[str, dict[str, Any]]:
+    """The preset and its options that the map spec ``spec`` gives the episode seeded ``seed``.
+
+    A spec is ``NAME`` or ``NAME:key=value,...`` with the preset's options, e.g.
+    ``cluttered:seed=7`` (one layout) or ``maze:cell_size=0.5``. ``seed=A..B`` is a
+    family of layouts, for evaluation on maps a policy never trained on: the episode
+    seeded ``s`` plays layout ``A + s mod (B - A + 1)``, so ``B - A + 1`` consecutive
+    seeds play every layout once.
+
+    Raises
+    ------
+    ValueError
+        A malformed spec or range (the preset and its options are checked when the map
+        is built).
+    """
+    name, _, rest = spec.partition(":")
+    options: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, val = item.partition("=")
+        if not eq or not key:
+            raise ValueError(f"bad option {item!r} in map spec {spec!r}; use key=value")
+        if key == "seed" and ".." in val:
+            lo, _, hi = val.partition("..")
+            try:
+                a, b = int(lo), int(hi)
+            except ValueError:
+                raise ValueError(
+                    f"map spec {spec!r}: seed range {val!r} must be A..B with integers A <= B"
+                ) from None
+            if not 0 <= a <= b:
+                raise ValueError(f"map spec {spec!r}: seed range {val!r} needs 0 <= A <= B")
+            options[key] = a + seed % (b - a + 1)
+            continue
+        options[key] = agents.parse_spec(f"x:{key}={val}")[1][key]
+    return name, options
+
+
 def make_env(job: Job) -> Any:
-    """The env of ``job``'s episode (pursuer at 1 m/s, the evader at the speed ratio)."""
+    """The env of ``job``'s episode (pursuer at 1 m/s, the evader at the speed ratio) on
+    the layout its map spec gives its seed (:func:`map_layout`)."""
+    name, options = map_layout(job.map, job.seed)
     return pursuit_evasion_v0.parallel_env(
-        map=job.map,
+        map=name,
+        map_options=options,
         max_cycles=job.max_cycles,
         pursuer_speed=1.0,
         evader_speed=job.speed_ratio,

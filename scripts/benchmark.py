@@ -87,6 +87,7 @@ from agents.benchmark import (
     episode_key,
     heatmap,
     make_env,
+    map_layout,
     markdown,
     progress,
     read_episodes,
@@ -110,7 +111,11 @@ class Args:
         ["WavePursuer", "HarmonicPursuer"], help="pursuer policy specs (Name or Name:key=value,...)"
     )
     evaders: list[str] = arg(["HarmonicEvader", "RandomEvader"], help="evader policy specs")
-    maps: list[str] = arg(["cluttered"], help="map presets or files")
+    maps: list[str] = arg(
+        ["cluttered"],
+        help="map specs: a preset, or preset:key=value,... with its options (cluttered:seed=7); "
+        "seed=A..B is a family of layouts, the episode seeded s on layout A + s mod (B - A + 1)",
+    )
     speed_ratios: list[float] = arg(
         [1.0], help="evader speed / pursuer speed (1 m/s); each > 0", type=positive_float
     )
@@ -185,7 +190,8 @@ def check_arguments(ap: argparse.ArgumentParser, args: Args, root: str) -> None:
     envs = {}
     for m in args.maps:
         try:
-            make_map(m)
+            name, options = map_layout(m, args.seed_offset)
+            make_map(name, **options)
         except (TypeError, ValueError) as e:
             ap.error(f"argument --maps: {e}")
         for r in args.speed_ratios:

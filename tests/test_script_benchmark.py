@@ -310,3 +310,33 @@ def test_a_large_learned_policy_does_not_hang_the_process_pool(tmp_path):
             pytest.fail(f"the benchmark with {n} process(es) hung")
     for name in TABLES:
         assert (tmp_path / "2" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
+
+
+# --- map specs: options and families of layouts ---------------------------------------------
+
+
+def test_map_specs_give_options_and_a_layout_per_seed():
+    from agents.benchmark import map_layout
+
+    assert map_layout("cluttered", 3) == ("cluttered", {})
+    assert map_layout("cluttered:seed=7,cell_size=0.5", 3) == (
+        "cluttered", {"seed": 7, "cell_size": 0.5},
+    )  # fmt: skip
+    layouts = [map_layout("cluttered:seed=5000..5009", s)[1]["seed"] for s in range(10000, 10010)]
+    assert sorted(layouts) == list(range(5000, 5010))  # ten consecutive seeds: every layout once
+    for bad in ("cluttered:seed=9..2", "cluttered:seed=a..b", "cluttered:seed", "cluttered:=3"):
+        with pytest.raises(ValueError, match="map spec|bad option"):
+            map_layout(bad, 0)
+
+
+def test_a_family_of_layouts_is_played_and_a_bad_map_spec_is_one_line(tmp_path, capsys):
+    out = tmp_path / "fam"
+    argv = [
+        "--pursuers", "PurePursuit", "--evaders", "StationaryTarget",
+        "--maps", "cluttered:seed=500..501", "--seeds", "2", "--max-cycles", "5",
+        "--processes", "1", "--out-dir", str(out), "--no-plot",
+    ]  # fmt: skip
+    assert bench(argv) == 0
+    rows = (out / "episodes.csv").read_text().splitlines()
+    assert len(rows) == 3 and all("cluttered:seed=500..501" in r for r in rows[1:])
+    assert "deterministic" in refused([*argv[:4], "--maps", "open:seed=3", *argv[6:]], capsys)
