@@ -177,29 +177,22 @@ def figures_14_17(episodes: dict, metrics: dict, base: Path, walls: str = "refle
         _evader_xy(axes[row, 2], ep, "X-Y evader")
         for col in range(3):
             _letter(axes[row, col], 3 * row + col)
-    # The B3 statistic over all episodes, paired by seed.
-    ax = axes[4, 0]
-    w = [m["lock_fraction"] for m in metrics[("wave/tuned", 1.05, walls)]]
-    h = [m["lock_fraction"] for m in metrics[("harmonic", 1.05, walls)]]
-    _paired(ax, h, w, "harmonic", "wave", "lock fraction post-closing")
-    ax.axhline(0.95, color=PURSUER_COLOUR, ls=":", lw=0.8, label="locked (0.95)")
-    ax.legend(fontsize=6)
-    ax.set_title(f"B3 statistic, Ve=1.05, n = {n} paired seeds", fontsize=8)
-    _letter(ax, 12)
-    ax = axes[4, 1]
-    w = [m["p95"] for m in metrics[("wave/tuned", 1.05, walls)]]
-    h = [m["p95"] for m in metrics[("harmonic", 1.05, walls)]]
-    _paired(ax, h, w, "harmonic", "wave", "p95 distance post-closing (m)")
-    ax.axhline(LOCK_RADIUS, color=PURSUER_COLOUR, ls=":", lw=0.8, label=f"{LOCK_RADIUS} m lock")
-    ax.legend(fontsize=6)
-    ax.set_title(f"p95 distance post-closing, Ve=1.05, n = {n}", fontsize=8)
-    _letter(ax, 13)
-    ax = axes[4, 2]
-    w = [m["late_mean_distance"] for m in metrics[("wave/tuned", 0.95, walls)]]
-    h = [m["late_mean_distance"] for m in metrics[("harmonic", 0.95, walls)]]
-    _paired(ax, h, w, "harmonic", "wave", "late mean distance (m)")
-    ax.set_title(f"B1 statistic, Ve=0.95, n = {n}", fontsize=8)
-    _letter(ax, 14)
+    # The verdicts' statistics over all episodes, paired by seed: B3's two, then B1's.
+    panels = (
+        ("lock_fraction", 1.05, "lock fraction post-closing", (0.95, "locked (0.95)"), "B3 statistic"),
+        ("p95", 1.05, "p95 distance post-closing (m)", (LOCK_RADIUS, f"{LOCK_RADIUS} m lock"), "p95 distance post-closing"),
+        ("late_mean_distance", 0.95, "late mean distance (m)", None, "B1 statistic"),
+    )  # fmt: skip
+    for col, (key, speed, ylabel, line, title) in enumerate(panels):
+        ax = axes[4, col]
+        w = [m[key] for m in metrics[("wave/tuned", speed, walls)]]
+        h = [m[key] for m in metrics[("harmonic", speed, walls)]]
+        _paired(ax, h, w, "harmonic", "wave", ylabel)
+        if line is not None:
+            ax.axhline(line[0], color=PURSUER_COLOUR, ls=":", lw=0.8, label=line[1])
+            ax.legend(fontsize=6)
+        ax.set_title(f"{title}, Ve={speed}, n = {n} paired seeds", fontsize=8)
+        _letter(ax, 12 + col)
     fig.suptitle(f"Figs. 14-17: harmonic evader ({walls} walls), tuned wave pursuer", fontsize=10)
     save(fig, base, dpi=90)
 
