@@ -20,21 +20,39 @@ on the pursuers and nothing at 0, ``P`` would be 1 everywhere) and it factors on
 map, only the pursuer discs move. The absorbing variant exists for the paper's
 reproduction: the evader's wall condition decides the verdicts of claims B1 and B3, so
 both are available to compare. ``tests/agents/test_evaders.py`` checks what each does.
+
+In an env of copies (:mod:`agents.envs`) both potential evaders play batched, with either
+``walls`` (:meth:`HarmonicEvader.batch_player`, :meth:`RandomEvader.batch_player`): one
+player object for all copies, one pursuer field re-solved for each copy that needs it
+(the field is quasi-stationary, so a solve depends on that copy's pursuers alone), and
+the distance test of every copy in one array operation. Copy ``e`` plays exactly what a
+policy bound to copy ``e`` alone plays, random draws included (its generator is the one
+the env hands that copy).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
 from pursuit_env._validate import finite, non_negative, positive
 from pursuit_env.fields import HarmonicField
 from pursuit_env.motion import min_hypot
-from pursuit_env.sim import SimView, sink_radius
+from pursuit_env.sim import PursuitSim, SimView, sink_radius
+from pursuit_env.workspace import Workspace
 
-from .base import ScriptedPolicy
+from .base import ScriptedPolicy, as_action
 from .controllers import normalise
 
-__all__ = ["CounterEvader", "HarmonicEvader", "RandomEvader", "StraightFlee"]
+__all__ = [
+    "CounterEvader",
+    "HarmonicEvader",
+    "HarmonicEvaderCopies",
+    "RandomEvader",
+    "RandomEvaderCopies",
+    "StraightFlee",
+]
 
 #: The ``walls`` of the pursuer field, and the field boundary condition of each.
 WALLS = {"reflecting": "neumann", "absorbing": "dirichlet"}
@@ -49,6 +67,9 @@ def _check_walls(walls: str) -> str:
 class _PursuerFieldEvader(ScriptedPolicy):
     team = "evader"
 
+    #: The scalar steps the batch hook restates: a subclass replacing one plays per copy.
+    _BATCH_RESTATES: tuple[str, ...] = ("_setup", "_decide", "_act", "_advance", "pursuer_field")
+
     def __init__(
         self, *, screening_length: float | None, default_length: float, walls: str
     ) -> None:
@@ -59,13 +80,22 @@ class _PursuerFieldEvader(ScriptedPolicy):
 
     def _setup(self, view: SimView) -> None:
         self._solved_at: int | None = None
-        radius = sink_radius(view.capture_radius, view.workspace.cell_size)
-        self.field = HarmonicField(
-            view.workspace,
+        self.field = self.make_field(view.workspace, view.capture_radius)
+
+    def make_field(self, workspace: Workspace, capture_radius: float) -> HarmonicField:
+        """A new pursuer field ``P`` on ``workspace`` (sinks: discs of the env's sink radius)."""
+        radius = sink_radius(capture_radius, workspace.cell_size)
+        return HarmonicField(
+            workspace,
             boundary=WALLS[self.walls],  # type: ignore[arg-type]
             target_radius=radius,
             screening_length=self.screening_length,
         )
+
+    def _batchable(self, sim: PursuitSim, agent_id: str, base: type) -> bool:
+        """Check the team; True unless a subclass replaces a step the batch restates."""
+        self.check_team(agent_id, sim.agent_ids.index(agent_id) < sim.n_pursuers)
+        return all(getattr(type(self), m) is getattr(base, m) for m in self._BATCH_RESTATES)
 
     def pursuer_field(self, view: SimView) -> HarmonicField | None:
         """``P`` for the current pursuer positions (quasi-stationary), or None if none is active.
@@ -125,6 +155,16 @@ class HarmonicEvader(_PursuerFieldEvader):
         # eq. 40: descend the evader's potential, which here is P = U = C - V of the field:
         # field.gradient is grad V = -grad P, with either wall condition
         return normalise(field.gradient(pos[None])[0])
+
+    def batch_player(
+        self, sim: PursuitSim, agent_id: str, *, threads: int = 1
+    ) -> HarmonicEvaderCopies | None:
+        """The batch hook (:meth:`agents.base.Policy.batch_player`): this evader in every copy
+        of ``sim`` (either ``walls``), or None for a subclass that replaces a step it
+        restates. ``threads`` is unused (the solves share the map's Green's cache)."""
+        if not self._batchable(sim, agent_id, HarmonicEvader):
+            return None
+        return HarmonicEvaderCopies(self, sim, agent_id)
 
 
 class RandomEvader(_PursuerFieldEvader):
@@ -186,36 +226,182 @@ class RandomEvader(_PursuerFieldEvader):
         self._since = 0.0
         self._last_time = view.time
 
+    _BATCH_RESTATES = (*_PursuerFieldEvader._BATCH_RESTATES, "risk")
+
     def risk(self, view: SimView, headings: np.ndarray) -> np.ndarray:
         """Risk in [0, 1] of each unit heading ``(k, 2)``."""
-        ws = view.workspace
-        pos = view.positions[self.index]
-        ends = pos + self.look_ahead * headings
-        n = int(np.ceil(self.look_ahead / (0.5 * ws.cell_size))) + 1
-        seg = pos + np.linspace(0.0, 1.0, n)[None, :, None] * (ends - pos)[:, None, :]
-        blocked = ~ws.is_free(seg).all(axis=1)
-        field = self.pursuer_field(view)
-        p = (
-            np.zeros(len(headings))
-            if field is None
-            else 1.0 - field.value(np.where(blocked[:, None], pos, ends))
+        return heading_risk(
+            view.workspace,
+            view.positions[self.index],
+            headings,
+            self.look_ahead,
+            self.pursuer_field(view),
         )
-        return np.where(blocked, 1.0, np.clip(p, 0.0, 1.0))
 
     def _decide(self, view: SimView) -> np.ndarray:
         self._since += view.time - self._last_time
         self._last_time = view.time
-        stale = self._heading is None or self._since >= self.hold_time - 1e-9
-        if not stale and self.risk(view, self._heading[None])[0] > self.risk_level:
+        self._heading, self._since = self.next_heading(
+            self._heading, self._since, lambda h: self.risk(view, h), self.rng
+        )
+        return self._heading
+
+    def next_heading(
+        self,
+        heading: np.ndarray | None,
+        since: float,
+        risk: Callable[[np.ndarray], np.ndarray],
+        rng: np.random.Generator,
+    ) -> tuple[np.ndarray, float]:
+        """One decision: keep ``heading`` (held ``since`` seconds) unless it is stale or
+        its ``risk`` exceeds ``risk_level``, else draw ``n_candidates`` from ``rng`` and
+        take the first within ``risk_level`` (the least risky if none is). Returns the
+        heading and the time it has been held."""
+        stale = heading is None or since >= self.hold_time - 1e-9
+        if not stale and risk(heading[None])[0] > self.risk_level:
             stale = True
         if stale:
-            ang = self.rng.uniform(0.0, 2 * np.pi, self.n_candidates)
+            ang = rng.uniform(0.0, 2 * np.pi, self.n_candidates)
             cand = np.column_stack([np.cos(ang), np.sin(ang)])
-            r = self.risk(view, cand)
+            r = risk(cand)
             ok = np.flatnonzero(r <= self.risk_level)
-            self._heading = cand[ok[0] if ok.size else int(np.argmin(r))]
-            self._since = 0.0
-        return self._heading
+            heading = cand[ok[0] if ok.size else int(np.argmin(r))]
+            since = 0.0
+        return heading, since
+
+    def batch_player(
+        self, sim: PursuitSim, agent_id: str, *, threads: int = 1
+    ) -> RandomEvaderCopies | None:
+        """The batch hook (:meth:`agents.base.Policy.batch_player`): this evader in every copy
+        of ``sim`` (either ``walls``), each copy drawing from the generator the env gives
+        it, or None for a subclass that replaces a step it restates (``threads``: unused)."""
+        if not self._batchable(sim, agent_id, RandomEvader):
+            return None
+        return RandomEvaderCopies(self, sim, agent_id)
+
+
+def heading_risk(
+    ws: Workspace,
+    pos: np.ndarray,
+    headings: np.ndarray,
+    look_ahead: float,
+    field: HarmonicField | None,
+) -> np.ndarray:
+    """:meth:`RandomEvader.risk` of unit ``headings`` ``(k, 2)`` from ``pos`` ``(2,)``: 1
+    where clutter blocks the segment of ``look_ahead`` metres, else ``P`` (``1 - V`` of
+    ``field``, solved for the pursuers; 0 when there is none) at its end, in [0, 1]."""
+    ends = pos + look_ahead * headings
+    n = int(np.ceil(look_ahead / (0.5 * ws.cell_size))) + 1
+    seg = pos + np.linspace(0.0, 1.0, n)[None, :, None] * (ends - pos)[:, None, :]
+    blocked = ~ws.is_free(seg).all(axis=1)
+    p = (
+        np.zeros(len(headings))
+        if field is None
+        else 1.0 - field.value(np.where(blocked[:, None], pos, ends))
+    )
+    return np.where(blocked, 1.0, np.clip(p, 0.0, 1.0))
+
+
+class _EvaderCopies:
+    """What both batched potential evaders share: the sim, the agent's row, one pursuer
+    field (re-solved per copy: quasi-stationary) and each copy's active pursuers."""
+
+    def __init__(self, policy: _PursuerFieldEvader, sim: PursuitSim, agent_id: str) -> None:
+        self.policy = policy
+        self.sim, self.agent_id = sim, agent_id
+        self.index = sim.agent_ids.index(agent_id)
+        self.field = policy.make_field(sim.workspace, sim.config.capture_radius)
+        self._rows = slice(0, sim.n_pursuers)
+
+    def _pursuers(self, e: int) -> np.ndarray:
+        """Copy ``e``'s active pursuers ``(k, 2)``."""
+        sim = self.sim
+        return sim.batch_positions[e, self._rows][sim.batch_active[e, self._rows]]
+
+    def _solve(self, e: int) -> HarmonicField | None:
+        """The field ``P`` of copy ``e``'s pursuers, or None if none is active."""
+        pursuers = self._pursuers(e)
+        if len(pursuers) == 0:
+            return None
+        self.field._reset_trusted(pursuers)  # free points from the simulator
+        return self.field
+
+
+class HarmonicEvaderCopies(_EvaderCopies):
+    """A :class:`HarmonicEvader` playing one agent in every copy of a batch.
+
+    The distance test of every copy in one array operation (``np.hypot``, as the scalar
+    test's ``min_hypot``); the field solved and descended (eq. 40) only in copies where
+    a pursuer is nearer than ``safe_distance``, the others standing still. Copy ``e``
+    plays exactly the actions of a :class:`HarmonicEvader` bound to copy ``e`` alone.
+    """
+
+    policy: HarmonicEvader
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
+        """Nothing to start (the evader draws nothing and keeps no state between steps)."""
+
+    def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The actions of every copy ``(B, 2)`` float32 (zeros where ``live`` is False)."""
+        sim = self.sim
+        rows = self._rows
+        pos = sim.batch_positions[:, self.index]
+        d = sim.batch_positions[:, rows] - pos[:, None, :]
+        dist = np.where(sim.batch_active[:, rows], np.hypot(d[..., 0], d[..., 1]), np.inf)
+        near = live & (dist.min(axis=1) < self.policy.safe_distance)
+        g = np.zeros((sim.batch, 2))
+        for e in np.flatnonzero(near):
+            g[e] = self._solve(e).gradient(pos[e][None])[0]
+        return as_action(self.policy, normalise(g))
+
+
+class RandomEvaderCopies(_EvaderCopies):
+    """A :class:`RandomEvader` playing one agent in every copy of a batch.
+
+    Per copy: the time since its last decision, its held heading, and the generator the
+    env gave it for the episode; every live copy solves the field of its pursuers once
+    per step and decides with :meth:`RandomEvader.next_heading` (the scalar decision),
+    so copy ``e`` draws and plays exactly what a :class:`RandomEvader` bound to copy
+    ``e`` alone would.
+    """
+
+    policy: RandomEvader
+
+    def __init__(self, policy: RandomEvader, sim: PursuitSim, agent_id: str) -> None:
+        super().__init__(policy, sim, agent_id)
+        B = sim.batch
+        self.rngs: list[np.random.Generator | None] = [None] * B
+        self.headings: list[np.ndarray | None] = [None] * B
+        self.since = [0.0] * B
+        self.last_time = [0.0] * B
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
+        """Start copy ``e``'s episode: no heading yet; ``rng`` is its generator."""
+        self.rngs[e] = rng
+        self.headings[e] = None
+        self.since[e] = 0.0
+        self.last_time[e] = int(self.sim.batch_step_count[e]) * self.sim.config.dt
+
+    def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The actions of every copy ``(B, 2)`` float32 (zeros where ``live`` is False)."""
+        sim, policy = self.sim, self.policy
+        ws, dt, look = sim.workspace, sim.config.dt, policy.look_ahead
+        out = np.zeros((sim.batch, 2))
+        for e in np.flatnonzero(live):
+            time = int(sim.batch_step_count[e]) * dt
+            self.since[e] += time - self.last_time[e]
+            self.last_time[e] = time
+            field = self._solve(e)
+            pos = sim.batch_positions[e, self.index].copy()
+
+            def risk(h: np.ndarray, pos=pos, field=field) -> np.ndarray:
+                return heading_risk(ws, pos, h, look, field)
+
+            self.headings[e], self.since[e] = policy.next_heading(
+                self.headings[e], self.since[e], risk, self.rngs[e]
+            )
+            out[e] = self.headings[e]
+        return as_action(policy, out)
 
 
 class StraightFlee(ScriptedPolicy):

@@ -29,7 +29,8 @@ A field pursuer decides for one env or for every copy of a batch with the same c
 the field's probe (eq. 15 read at the pursuer's position), and
 :func:`agents.base.as_action`. Its batch hook (:meth:`FieldPursuer.batch_player`) gives
 :class:`FieldPursuerCopies`, which holds one field of ``B`` copies and advances all of them
-in one call of the substep kernel.
+in one call of the substep kernel; the harmonic pursuer's hook gives
+:class:`HarmonicPursuerCopies`, one quasi-stationary field re-solved per copy.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ __all__ = [
     "FieldPursuer",
     "FieldPursuerCopies",
     "HarmonicPursuer",
+    "HarmonicPursuerCopies",
     "PurePursuit",
     "ShortestPathPursuer",
     "WavePursuer",
@@ -166,11 +168,12 @@ class FieldPursuer(ScriptedPolicy):
         """The batch hook (see :meth:`agents.base.Policy.batch_player`): this pursuer in every
         copy of ``sim``, or None where the field cannot hold copies.
 
-        Batched: a field that holds copies (``make_copies``: the time-stepped wave and
-        diffusion fields) with Dirichlet walls. Not batched: BVP-2 (it pins each copy's own
-        start, a different stencil per copy), a quasi-stationary field (harmonic: re-solved
-        every step, per copy anyway), and a subclass that replaces a scalar step this
-        batch restates.
+        Batched, with Dirichlet walls: a field that holds copies (``make_copies``: the
+        time-stepped wave and diffusion fields; :class:`FieldPursuerCopies`), and the
+        quasi-stationary harmonic field read without time derivatives (one field
+        re-solved for each copy that needs it: :class:`HarmonicPursuerCopies`). Not
+        batched: BVP-2 (it pins each copy's own start, a different stencil per copy), and
+        a subclass that replaces a scalar step this batch restates.
         """
         self.check_team(agent_id, sim.agent_ids.index(agent_id) < sim.n_pursuers)
         if self.boundary != "dirichlet":
@@ -180,6 +183,8 @@ class FieldPursuer(ScriptedPolicy):
         ws = sim.workspace
         radius = self._sink_radius(sim.config.capture_radius, ws.cell_size)
         field = self.make_field(ws, radius)
+        if type(field) is HarmonicField and not self.uses_time_derivative:
+            return HarmonicPursuerCopies(self, field, sim, agent_id)
         if not callable(getattr(field, "make_copies", None)):
             return None
         return FieldPursuerCopies(self, field, sim, agent_id, threads)
@@ -276,10 +281,16 @@ class FieldPursuerCopies:
         return as_action(self.policy, out)
 
     def _terminal(
-        self, out: np.ndarray, chase: np.ndarray, pos: np.ndarray, stacked: np.ndarray | None
+        self,
+        out: np.ndarray,
+        chase: np.ndarray,
+        pos: np.ndarray,
+        stacked: np.ndarray | None,
+        steered: np.ndarray | None = None,
     ) -> None:
         """Terminal guidance (:func:`agents.controllers.terminal_heading`) in ``out``, for
-        the copies in ``chase`` with a target within the terminal radius."""
+        the copies in ``chase`` with a target within the terminal radius (marked True in
+        ``steered``, if given)."""
         ws = self.sim.workspace
         radius = self.policy.terminal_radius(self.sim.config.capture_radius, ws.cell_size)
         if stacked is not None:  # every evader on: the nearest distance of all copies at once
@@ -292,6 +303,8 @@ class FieldPursuerCopies:
             straight = terminal_heading(pos[e], self._targets(e), radius, space)
             if straight is not None:
                 out[e] = straight
+                if steered is not None:
+                    steered[e] = True
 
     def _reachable(self, pos: np.ndarray, targets: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """``PotentialField.reachable`` of each copy's pursuer, for all copies at once:
@@ -311,6 +324,67 @@ class FieldPursuerCopies:
         return self.field.probe_copies(
             points, self.last_dt, self._targets, time_derivative=self.policy.uses_time_derivative
         )
+
+
+class HarmonicPursuerCopies(FieldPursuerCopies):
+    """A harmonic-field :class:`FieldPursuer` (Dirichlet walls, no time derivative read)
+    playing one agent in every copy of a batch.
+
+    The field is quasi-stationary (eq. 36): at every decision the scalar policy's field is
+    the solve for the present targets, whatever came before. So one
+    :class:`~pursuit_env.fields.HarmonicField` serves every copy: reachability of all
+    copies in one call and terminal guidance as in :class:`FieldPursuerCopies`, then the
+    field solved and probed (eq. 15, the present only) for each copy that still needs
+    it. Copy ``e`` plays exactly the actions a policy bound to copy ``e`` alone would.
+
+    Parameters
+    ----------
+    policy : FieldPursuer
+    field : HarmonicField
+        A new field from ``policy.make_field``, re-solved per copy.
+    sim : PursuitSim
+    agent_id : str
+    """
+
+    def __init__(self, policy: FieldPursuer, field: HarmonicField, sim: PursuitSim, agent_id: str):
+        self.policy = policy
+        self.sim, self.agent_id = sim, agent_id
+        self.index = sim.agent_ids.index(agent_id)
+        self.field = field
+        self.started = np.zeros(sim.batch, dtype=bool)
+        self._opp = slice(sim.n_pursuers, len(sim.agent_ids))
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
+        """Copy ``e`` starts if it has targets (``rng``: unused, the policy draws nothing)."""
+        self.started[e] = len(self._targets(e)) > 0
+
+    def act(self, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The actions of every copy ``(B, 2)`` float32 (zeros where ``live`` is False)."""
+        sim, policy = self.sim, self.policy
+        B = sim.batch
+        every = sim.batch_active[:, self._opp].all()
+        if every:
+            stacked = sim.batch_positions[:, self._opp].copy()
+            targets = list(stacked)
+            counts = np.full(B, stacked.shape[1], dtype=np.int64)
+        else:
+            stacked = None
+            targets = [self._targets(e) for e in range(B)]
+            counts = np.array([len(t) for t in targets], dtype=np.int64)
+        pos = sim.batch_positions[:, self.index]
+        flat = stacked.reshape(-1, 2) if every else _concat(targets)
+        chase = live & self.started & (counts > 0) & self._reachable(pos, flat, counts)
+        out = np.zeros((B, 2))
+        if chase.any():
+            straight = np.zeros((B, 2))
+            steered = np.zeros(B, dtype=bool)
+            self._terminal(straight, chase, pos, stacked, steered)
+            out[steered] = straight[steered]
+            for e in np.flatnonzero(chase & ~steered):
+                self.field._reset_trusted(targets[e])  # free points from the simulator
+                sample = self.field.probe(pos[e][None], time_derivative=False)
+                out[e] = policy.headings(sample)[0]
+        return as_action(policy, out)
 
 
 def _concat(points: list[np.ndarray]) -> np.ndarray:

@@ -37,9 +37,11 @@ __all__ = [
     "bench_harmonic",
     "bench_wave_copies",
     "bench_wave_step",
+    "chase_actions",
     "median_time",
     "numba_cost",
     "one_line",
+    "opponent_batch_speedup",
     "ours_steps_per_second",
     "peer_steps_per_second",
     "peers",
@@ -193,11 +195,66 @@ def batched_steps_per_second(B: int, steps: int, threads: int | None) -> float:
     return n * B / (time.perf_counter() - t0)
 
 
-def single_env() -> Any:
-    """A ``SingleAgentEnv`` (evader_0 against WavePursuer), for ``SubprocVecEnv``."""
+def chase_actions(obs: np.ndarray, rng: np.random.Generator, slot: int) -> np.ndarray:
+    """Actions ``(B, 2)`` float32 heading for the agent whose observation slot starts at
+    ``slot`` (its relative position), plus uniform noise of half that size: a learner
+    that closes in, as a trained pursuer does, so the opponent's near branch runs."""
+    d = obs[:, slot : slot + 2].astype(float)
+    unit = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+    return (unit + 0.5 * rng.uniform(-1, 1, d.shape)).astype(np.float32)
+
+
+def opponent_batch_speedup(
+    opponents: str, B: int, steps: int, learner: str = "pursuer_0", chase: bool = True, **cfg: Any
+) -> tuple[float, float]:
+    """Env steps per second (all copies) of a ``BatchedPursuitEnv`` of ``B`` copies with the
+    same ``opponents`` played one object per copy (``batch_opponents=False``) and by their
+    batch hooks, in this one run: ``(per_copy, batched)``.
+
+    The learner (default the pursuer) closes in on its first opponent (:func:`chase_actions`)
+    unless ``chase`` is False (uniform random actions). Both runs are seeded alike and play
+    the same episodes (the hooks are bit-identical to the copies), so only the speed differs.
+    """
+    return (
+        _timed_steps(B, steps, learner, opponents, chase, False, cfg),
+        _timed_steps(B, steps, learner, opponents, chase, True, cfg),
+    )
+
+
+def _timed_steps(
+    B: int, steps: int, learner: str, opponents: str, chase: bool, batched: bool, cfg: dict
+) -> float:
+    from agents.envs import BatchedPursuitEnv
+    from pursuit_env.observations import SLOT_SIZE, SLOTS
+
+    venv = BatchedPursuitEnv(
+        B, learner=learner, opponents=opponents, threads=1, batch_opponents=batched, **cfg
+    )
+    ids = venv.copies.possible_agents
+    slot = SLOTS + SLOT_SIZE * next(i for i, a in enumerate(ids) if a[0] != learner[0])
+    venv.seed(0)
+    obs = venv.reset()
+    rng = np.random.default_rng(0)
+    n = max(5, steps // B)
+    t0 = 0.0
+    for k in range(n + 5):  # 5 warm-up steps: factorisations, first Green's paths
+        if k == 5:
+            t0 = time.perf_counter()
+        if chase:
+            act = chase_actions(obs, rng, slot)
+        else:
+            act = rng.uniform(-1, 1, (B, 2)).astype(np.float32)
+        obs = venv.step(act)[0]
+    return n * B / (time.perf_counter() - t0)
+
+
+def single_env(
+    learner: str = "evader_0", opponents: str = "WavePursuer", observe_field: bool = False
+) -> Any:
+    """A ``SingleAgentEnv`` (default: evader_0 against WavePursuer), for ``SubprocVecEnv``."""
     from agents.envs import SingleAgentEnv
 
-    return SingleAgentEnv(learner="evader_0", opponents="WavePursuer")
+    return SingleAgentEnv(learner=learner, opponents=opponents, observe_field=observe_field)
 
 
 def ppo_fps(venv: Any, timesteps: int, n_steps: int) -> float:

@@ -70,6 +70,10 @@ class LearnerCopies:
     threads : int, optional
         Threads for the batched fields' substeps (default: the CPUs this process may use);
         results do not depend on it.
+    batch_opponents : bool
+        Play each opponent through its batch hook where it has one (default); False plays
+        every opponent as one policy object per copy (the same results, slower: for
+        measuring the hooks and for debugging one).
     **cfg
         The env's configuration keys.
     """
@@ -81,6 +85,7 @@ class LearnerCopies:
         opponents: Any = "WavePursuer",
         opponent_kwargs: Mapping[str, Any] | None = None,
         threads: int | None = None,
+        batch_opponents: bool = True,
         **cfg: Any,
     ) -> None:
         self.core = core = BatchedCopies(num_envs, **cfg)
@@ -95,7 +100,11 @@ class LearnerCopies:
         self.learner_row = self.possible_agents.index(learner)
         others = [a for a in self.possible_agents if a != learner]
         self._opponents = Opponents(self.possible_agents, others, opponents, opponent_kwargs)
-        self.opponents: dict[str, CopyPlayer] = self._opponents.players(self.sim, self.threads)
+        if not isinstance(batch_opponents, bool):
+            raise ValueError(f"batch_opponents must be True or False, got {batch_opponents!r}")
+        self.opponents: dict[str, CopyPlayer] = self._opponents.players(
+            self.sim, self.threads, batched=batch_opponents
+        )
         self._rows = [(self.possible_agents.index(a), p) for a, p in self.opponents.items()]
         self._seeds = [EpisodeSeeds() for _ in range(self.num_envs)]
         self._every = np.ones(self.num_envs, dtype=bool)  # run: every copy (never written)
@@ -140,7 +149,7 @@ class BatchedPursuitVectorEnv(gymnasium.vector.VectorEnv):
 
     Parameters
     ----------
-    num_envs, learner, opponents, opponent_kwargs, threads, **cfg
+    num_envs, learner, opponents, opponent_kwargs, threads, batch_opponents, **cfg
         As for :class:`LearnerCopies`.
     autoreset_mode : gymnasium.vector.AutoresetMode
         ``NEXT_STEP`` (Gymnasium's default: the step after an episode's end resets that
@@ -159,13 +168,14 @@ class BatchedPursuitVectorEnv(gymnasium.vector.VectorEnv):
         opponent_kwargs: Mapping[str, Any] | None = None,
         threads: int | None = None,
         autoreset_mode: gymnasium.vector.AutoresetMode = gymnasium.vector.AutoresetMode.NEXT_STEP,
+        batch_opponents: bool = True,
         **cfg: Any,
     ) -> None:
         modes = (gymnasium.vector.AutoresetMode.NEXT_STEP, gymnasium.vector.AutoresetMode.SAME_STEP)
         if autoreset_mode not in modes:
             raise ValueError(f"autoreset_mode must be one of {modes}, got {autoreset_mode!r}")
         self.copies = c = LearnerCopies(
-            num_envs, learner, opponents, opponent_kwargs, threads, **cfg
+            num_envs, learner, opponents, opponent_kwargs, threads, batch_opponents, **cfg
         )
         self.num_envs = c.num_envs
         self.single_observation_space = c.observation_space

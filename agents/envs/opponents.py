@@ -142,12 +142,14 @@ class Opponents:
         """One policy per scripted agent (for an env of one copy)."""
         return {a: self.make(a) for a in self.specs}
 
-    def players(self, sim: PursuitSim, threads: int = 1) -> dict[str, CopyPlayer]:
+    def players(
+        self, sim: PursuitSim, threads: int = 1, batched: bool = True
+    ) -> dict[str, CopyPlayer]:
         """One player per scripted agent for every copy of ``sim``: the policy's batch hook
-        where it has one, else :class:`PerCopy`."""
+        where it has one (and ``batched``), else :class:`PerCopy`."""
         out: dict[str, CopyPlayer] = {}
         for a in self.specs:
-            player = self.make(a).batch_player(sim, a, threads=threads)
+            player = self.make(a).batch_player(sim, a, threads=threads) if batched else None
             if player is None:
                 player = PerCopy(lambda a=a: self.make(a, fresh=True), sim, a)
             out[a] = player

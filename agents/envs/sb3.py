@@ -42,6 +42,9 @@ class BatchedPursuitEnv(VecEnv):
     threads : int, optional
         Threads for the batched fields' substeps (default: the CPUs this process may use);
         results do not depend on it.
+    batch_opponents : bool
+        The opponents' batch hooks (default) or one policy object per copy
+        (:class:`~agents.envs.batched.LearnerCopies`).
     learner, opponents, opponent_kwargs, **cfg
         As for :class:`~agents.envs.SingleAgentEnv`: the learning agent's id, the policies
         of the others (a name or spec, an instance, or a mapping agent id -> either; see
@@ -67,10 +70,11 @@ class BatchedPursuitEnv(VecEnv):
         opponents: Any = "WavePursuer",
         opponent_kwargs: Mapping[str, Any] | None = None,
         threads: int | None = None,
+        batch_opponents: bool = True,
         **cfg: Any,
     ) -> None:
         self.copies = c = LearnerCopies(
-            num_envs, learner, opponents, opponent_kwargs, threads, **cfg
+            num_envs, learner, opponents, opponent_kwargs, threads, batch_opponents, **cfg
         )
         self.sim, self.opponents, self.learner, self.threads = (
             c.sim,

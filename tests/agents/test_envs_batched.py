@@ -12,22 +12,36 @@ from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
 import agents as A  # noqa: E402
 from agents.envs import BatchedPursuitEnv, BatchedPursuitVectorEnv, SingleAgentEnv  # noqa: E402
+from agents.envs.opponents import PerCopy  # noqa: E402
+from pursuit_env.observations import SLOT_SIZE, SLOTS  # noqa: E402
 
 
-def assert_same_run(B: int, steps: int, seed: int = 7, threads: int = 1, **kw) -> int:
-    """Step a DummyVecEnv of SingleAgentEnvs and a batch with the same random actions;
-    every output must be equal. Returns the number of episodes that ended."""
+def assert_same_run(
+    B: int, steps: int, seed: int = 7, threads: int = 1, chase: bool = False, watch=None, **kw
+) -> int:
+    """Step a DummyVecEnv of SingleAgentEnvs and a batch with the same random actions
+    (with ``chase``, the learner heads for its first opponent, plus noise); every output
+    must be equal. ``watch(bat)`` is called after each step. Returns the number of
+    episodes that ended."""
     ref = DummyVecEnv([lambda: SingleAgentEnv(**kw) for _ in range(B)])
     bat = BatchedPursuitEnv(B, threads=threads, **kw)
     ref.seed(seed)
     bat.seed(seed)
-    np.testing.assert_array_equal(ref.reset(), bat.reset())
+    o1 = ref.reset()
+    np.testing.assert_array_equal(o1, bat.reset())
     for a, b in zip(ref.reset_infos, bat.reset_infos, strict=True):
         assert a.keys() == b.keys()
     rng = np.random.default_rng(seed)
+    ids = bat.copies.possible_agents
+    first = next(i for i, a in enumerate(ids) if a != bat.learner and a[0] != bat.learner[0])
+    slot = SLOTS + SLOT_SIZE * first
     ended = 0
     for t in range(steps):
-        act = rng.uniform(-1.3, 1.3, size=(B, 2)).astype(np.float32)
+        act = rng.uniform(-1.3, 1.3, size=(B, 2))
+        if chase:
+            d = o1[:, slot : slot + 2].astype(float)
+            act = 0.4 * act + d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+        act = act.astype(np.float32)
         o1, r1, d1, i1 = ref.step(act)
         o2, r2, d2, i2 = bat.step(act)
         np.testing.assert_array_equal(o1, o2, err_msg=f"observations differ at step {t}")
@@ -39,6 +53,8 @@ def assert_same_run(B: int, steps: int, seed: int = 7, threads: int = 1, **kw) -
             for key in x:
                 np.testing.assert_array_equal(x[key], y[key], err_msg=f"{key} at step {t}")
         ended += int(d1.sum())
+        if watch is not None:
+            watch(bat)
     return ended
 
 
@@ -94,8 +110,107 @@ def test_captures_terminate_and_reset_copies_identically():
 
 
 def test_per_copy_opponents_equal_separate_envs():
-    # harmonic evader: not batched, one policy object per copy; learner is the pursuer
-    assert_same_run(3, 60, learner="pursuer_0", opponents="HarmonicEvader", max_cycles=50)
+    # pure pursuit: no batch hook, one policy object per copy; learner is the evader
+    kw = dict(learner="evader_0", opponents="PurePursuit", max_cycles=50)
+    assert isinstance(BatchedPursuitEnv(2, **kw).opponents["pursuer_0"], PerCopy)
+    assert_same_run(3, 60, **kw)
+
+
+def test_batch_opponents_false_plays_per_copy_with_the_same_results():
+    kw = dict(learner="pursuer_0", opponents="HarmonicEvader", max_cycles=30, map="open")
+    hooks, copies = BatchedPursuitEnv(3, **kw), BatchedPursuitEnv(3, batch_opponents=False, **kw)
+    assert not isinstance(hooks.opponents["evader_0"], PerCopy)
+    assert isinstance(copies.opponents["evader_0"], PerCopy)
+    hooks.seed(1)
+    copies.seed(1)
+    np.testing.assert_array_equal(hooks.reset(), copies.reset())
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        act = rng.uniform(-1, 1, size=(3, 2)).astype(np.float32)
+        for x, y in zip(hooks.step(act)[:3], copies.step(act)[:3], strict=True):
+            np.testing.assert_array_equal(x, y)
+    with pytest.raises(ValueError, match="batch_opponents"):
+        BatchedPursuitVectorEnv(2, batch_opponents="no")
+
+
+class _Moves:
+    """Counts the steps in which the opponent ``row`` moved in some copy of the batch."""
+
+    def __init__(self, row: int) -> None:
+        self.row, self.steps = row, 0
+
+    def __call__(self, bat) -> None:
+        v = bat.copies.sim.batch_velocities[:, self.row]
+        self.steps += int(np.hypot(v[:, 0], v[:, 1]).max() > 0)
+
+
+@pytest.mark.parametrize(
+    "opponents, player",
+    [
+        ("HarmonicEvader", "HarmonicEvaderCopies"),
+        ("HarmonicEvader:walls=absorbing", "HarmonicEvaderCopies"),
+        ("RandomEvader", "RandomEvaderCopies"),
+        ("RandomEvader:walls=absorbing,hold_time=0.5", "RandomEvaderCopies"),
+        ("StationaryTarget", "PassiveTargetCopies"),
+        ("LinearTarget:heading=1.0,speed=0.4", "PassiveTargetCopies"),
+        ("SinusoidalTarget:heading=2.0,amplitude=1.5,frequency=0.5", "PassiveTargetCopies"),
+    ],
+)
+def test_batched_evaders_and_targets_equal_separate_envs(opponents, player):
+    """Each batched evader and target plays copy i exactly as SingleAgentEnv seeded s + i,
+    against a pursuer that closes in (the harmonic evader's escape branch runs) and
+    captures (copies reset and draw new episodes)."""
+    kw = dict(learner="pursuer_0", opponents=opponents, pursuer_speed=1.3, max_cycles=60)
+    assert type(BatchedPursuitEnv(2, **kw).opponents["evader_0"]).__name__ == player
+    moved = _Moves(1)
+    ended = assert_same_run(4, 130, chase=True, watch=moved, **kw)
+    assert ended >= 4
+    if opponents != "StationaryTarget":
+        assert moved.steps >= 10  # the evader acted (escaped, drew headings, moved)
+
+
+def test_batched_harmonic_pursuer_equals_separate_envs():
+    """HarmonicPursuer (Dirichlet) plays batched, over two evaders of which the learner
+    may be caught first (the ragged-targets path); BVP-2 stays one object per copy."""
+    from agents.pursuers import HarmonicPursuerCopies
+
+    kw = dict(learner="evader_0", n_evaders=2, opponents={"pursuer_0": "HarmonicPursuer",
+              "evader_1": "StationaryTarget"}, pursuer_speed=1.5, max_cycles=80)  # fmt: skip
+    assert isinstance(BatchedPursuitEnv(2, **kw).opponents["pursuer_0"], HarmonicPursuerCopies)
+    ended = assert_same_run(3, 150, **kw)
+    assert ended >= 3
+    neumann = dict(learner="evader_0", opponents="HarmonicPursuer:boundary=neumann")
+    assert isinstance(BatchedPursuitEnv(2, **neumann).opponents["pursuer_0"], PerCopy)
+    assert_same_run(2, 40, max_cycles=30, **neumann)
+
+
+class _OwnEscape(A.HarmonicEvader):
+    """A subclass that replaces the scalar decision: played one object per copy."""
+
+    def _decide(self, view):
+        return 0.5 * super()._decide(view)
+
+
+class _OwnRisk(A.RandomEvader):
+    def risk(self, view, headings):
+        return 0.5 * super().risk(view, headings)
+
+
+class _OwnMotion(A.LinearTarget):
+    """Overrides velocity only: keeps the batch hook."""
+
+    def velocity(self, time, top_speed):
+        return 0.5 * super().velocity(time, top_speed)
+
+
+def test_evader_and_target_subclasses_batch_only_when_they_keep_the_steps():
+    kw = dict(learner="pursuer_0", map="open")
+    for cls, batched in ((_OwnEscape, False), (_OwnRisk, False), (_OwnMotion, True)):
+        player = BatchedPursuitEnv(2, opponents=cls(), **kw).opponents["evader_0"]
+        assert isinstance(player, PerCopy) != batched, cls.__name__
+    assert_same_run(2, 40, chase=True, opponents=_OwnMotion(), max_cycles=30, **kw)
+    with pytest.raises(ValueError, match="evader team"):
+        BatchedPursuitEnv(2, learner="evader_0", opponents="HarmonicEvader")
 
 
 @pytest.mark.parametrize(
