@@ -42,9 +42,11 @@ from pursuit_env.sim import SimView
 from .base import Policy
 from .model_config import LAYOUT_KEYS, read_config, recorded_layout
 
-__all__ = ["LAYOUT_KEYS", "LearnedPolicy", "load_model"]
+__all__ = ["ALGOS", "LAYOUT_KEYS", "LearnedPolicy", "algo_class", "load_model"]
 
-ALGOS = ("ppo", "sac")
+#: The algorithms a model may be trained with (``recurrent_ppo``: sb3-contrib's
+#: ``RecurrentPPO``, which needs the sb3-contrib package).
+ALGOS = ("ppo", "sac", "recurrent_ppo")
 
 #: Loaded models by (resolved path, mtime, size, algo): a benchmark builds one policy per
 #: episode, and inference never changes a model.
@@ -61,6 +63,22 @@ def _import_sb3():
             "(torch first, so pip does not pull a CUDA build)"
         ) from e
     return stable_baselines3
+
+
+def algo_class(algo: str) -> type:
+    """The SB3 class of ``algo`` (:data:`ALGOS`); an ImportError names a missing package."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+    if algo != "recurrent_ppo":
+        return getattr(_import_sb3(), algo.upper())
+    try:
+        from sb3_contrib import RecurrentPPO
+    except ImportError:
+        raise ImportError(
+            "recurrent_ppo needs the sb3-contrib package, which is not installed "
+            "(pip install sb3-contrib)"
+        ) from None
+    return RecurrentPPO
 
 
 def _model_path(path: str | Path) -> Path:
@@ -108,12 +126,11 @@ def load_model(path: str | Path, algo: str | None = None, device: str = "cpu") -
     key = (str(p.resolve()), st.st_mtime_ns, st.st_size, algo, device)
     if key in _CACHE:
         return _CACHE[key]
-    sb3 = _import_sb3()
-    classes = {"ppo": sb3.PPO, "sac": sb3.SAC}
     errors = []
-    for name in [algo] if algo else list(ALGOS):
+    for name in [algo] if algo else ["ppo", "sac"]:
+        cls = algo_class(name)  # an ImportError without sb3-contrib is not a wrong guess
         try:
-            model = classes[name].load(str(p), device=device)
+            model = cls.load(str(p), device=device)
         except Exception as e:  # try the other algorithm; report both
             errors.append(f"{name.upper()}: {type(e).__name__}: {e}")
             continue
@@ -122,14 +139,55 @@ def load_model(path: str | Path, algo: str | None = None, device: str = "cpu") -
     raise ValueError(f"could not load {p} as an SB3 model ({'; '.join(errors)})")
 
 
+#: Loaded normalisation statistics, keyed as :data:`_CACHE`.
+_NORM_CACHE: dict[tuple, tuple] = {}
+
+
+def _load_normalizer(model_path: Path, name: Any) -> tuple | None:
+    """The frozen ``(mean, var, epsilon, clip_obs)`` of the ``VecNormalize`` saved beside
+    ``model_path`` as ``name`` (the JSON's ``"vecnormalize"``; None: not normalised)."""
+    if name is None:
+        return None
+    p = model_path.parent / str(name)
+    if not p.is_file():
+        raise FileNotFoundError(
+            f"{model_path.name} was trained with VecNormalize, but its statistics {p} are "
+            "missing (they are saved beside the model; copy them with it)"
+        )
+    st = p.stat()
+    key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _NORM_CACHE:
+        import pickle
+
+        _import_sb3()
+        with open(p, "rb") as fh:
+            vn = pickle.load(fh)  # noqa: S301 - written by the training, as the model's zip
+        rms = vn.obs_rms
+        _NORM_CACHE[key] = (
+            np.asarray(rms.mean),
+            np.asarray(rms.var),
+            float(vn.epsilon),
+            float(vn.clip_obs),
+        )
+    return _NORM_CACHE[key]
+
+
 class LearnedPolicy(Policy):
-    """A stable-baselines3 model (PPO or SAC) trained on this package's observations.
+    """A stable-baselines3 model (PPO, SAC or RecurrentPPO) trained on this package's observations.
+
+    It acts as the model did in training, from what the JSON beside it records: each
+    observation normalised with the ``VecNormalize`` statistics saved with the model
+    (``"vecnormalize"``, frozen), then stacked with the previous ``"frame_stack" - 1``
+    ones of the episode (zeros before its start), and a recurrent model given its LSTM
+    state and ``episode_start``. The stack and the LSTM state start afresh at every
+    ``reset`` (or :meth:`reset_memory`), and advance once per env step (``predict``
+    without an env advances them at every call).
 
     Parameters
     ----------
     path : str or Path
         The model's ``.zip`` (the ``.zip`` may be left off, as SB3 allows).
-    algo : {"ppo", "sac"}, optional
+    algo : {"ppo", "sac", "recurrent_ppo"}, optional
         Overrides the algorithm of the config JSON next to the model.
     deterministic : bool
         The distribution's mode (default) or a sample from it. Samples are drawn with the
@@ -144,6 +202,10 @@ class LearnedPolicy(Policy):
 
     Attributes
     ----------
+    frame_stack : int
+        Observations per model input (1: no stacking).
+    normalizer : tuple of arrays or None
+        The frozen ``(mean, var, epsilon, clip_obs)`` of ``VecNormalize``, or None.
     layout : dict
         The layout keys the model's JSON records (``observe_field`` possibly inferred).
     unchecked_layout_keys : tuple of str
@@ -170,8 +232,17 @@ class LearnedPolicy(Policy):
         self.unchecked_layout_keys = tuple(k for k in LAYOUT_KEYS if k not in self.layout)
         self.model, self.algo = load_model(self.path, algo=algo, device=device)
         self.deterministic = bool(deterministic)
+        self.frame_stack = int(self.config.get("frame_stack") or 1)
         space = self.model.observation_space
-        self.observation_shape = tuple(space.shape)
+        *lead, stacked = space.shape
+        if stacked % self.frame_stack:
+            raise ValueError(
+                f"{self.path}: the model's observation shape {tuple(space.shape)} is not "
+                f"{self.frame_stack} stacked frames (frame_stack in its JSON)"
+            )
+        self.observation_shape = (*lead, stacked // self.frame_stack)
+        self.normalizer = _load_normalizer(self.path, self.config.get("vecnormalize"))
+        self.reset_memory()
         act_shape = tuple(self.model.action_space.shape)
         if act_shape != (2,):
             raise ValueError(f"{self.path}: the model's action shape is {act_shape}, not (2,)")
@@ -188,7 +259,29 @@ class LearnedPolicy(Policy):
         """``LearnedPolicy(path, **kwargs)``."""
         return cls(path, **kwargs)
 
+    def reset_memory(self) -> None:
+        """Start a new episode's memory: an empty frame stack, a fresh LSTM state."""
+        self._stack = np.zeros(
+            (*self.observation_shape[:-1], self.observation_shape[-1] * self.frame_stack),
+            dtype=np.float32,
+        )
+        self._lstm_state: Any = None
+        self._episode_start = True
+
+    def _model_input(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` normalised (frozen statistics) and pushed onto the frame stack."""
+        if self.normalizer is not None:
+            mean, var, eps, clip = self.normalizer
+            obs = np.clip((obs - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
+        if self.frame_stack == 1:
+            return obs
+        k = obs.shape[-1]
+        self._stack = np.roll(self._stack, -k, axis=-1)  # as VecFrameStack
+        self._stack[..., -k:] = obs
+        return self._stack.copy()
+
     def _reset(self, view: SimView) -> None:
+        self.reset_memory()
         space = getattr(self.env, "observation_space", None)
         shape = None
         if callable(space):  # the PettingZoo env: observation_space(agent)
@@ -238,16 +331,48 @@ class LearnedPolicy(Policy):
     def predict(
         self, observation: np.ndarray, rng: np.random.Generator | None = None
     ) -> np.ndarray:
-        """The model's action for one observation (no env, no caching): float32 ``(2,)``."""
+        """The model's action for one observation (no env, no caching): float32 ``(2,)``.
+
+        A model with memory (frame stack, LSTM) takes the observation as the next of the
+        episode since the last ``reset`` or :meth:`reset_memory`.
+        """
         obs = np.asarray(observation, dtype=np.float32)
         self._check_shape(obs.shape, "the observation")
         if not np.all(np.isfinite(obs)):
             raise ValueError(f"the observation is not finite: {obs}")
-        if self.deterministic:
-            action, _ = self.model.predict(obs, deterministic=True)
+        x = self._model_input(obs)
+        if self.algo == "recurrent_ppo":
+            action = self._recurrent(x, rng)
+        elif self.deterministic:
+            action, _ = self.model.predict(x, deterministic=True)
         else:
-            action = self._sample(obs, rng if rng is not None else np.random.default_rng())
+            action = self._sample(x, rng if rng is not None else np.random.default_rng())
         return np.clip(np.asarray(action, dtype=np.float32).reshape(2), -1.0, 1.0)
+
+    def _recurrent(self, x: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """RecurrentPPO's action; the LSTM state is kept for the next step."""
+        start = np.array([self._episode_start])
+        self._episode_start = False
+        if self.deterministic:
+            action, self._lstm_state = self.model.predict(
+                x, state=self._lstm_state, episode_start=start, deterministic=True
+            )
+            return action
+        import torch as th
+
+        policy = self.model.policy
+        if self._lstm_state is None:
+            zeros = np.zeros(policy.lstm_hidden_state_shape, dtype=np.float32)
+            self._lstm_state = (zeros, zeros)
+        obs_t, _ = policy.obs_to_tensor(x)
+        with th.no_grad():
+            states = tuple(th.as_tensor(s, device=policy.device) for s in self._lstm_state)
+            starts = th.as_tensor(start, dtype=th.float32, device=policy.device)
+            dist, states = policy.get_distribution(obs_t, states, starts)
+        self._lstm_state = tuple(s.cpu().numpy() for s in states)
+        mean, std = dist.distribution.mean.numpy()[0], dist.distribution.stddev.numpy()[0]
+        rng = rng if rng is not None else np.random.default_rng()
+        return mean + std * rng.standard_normal(mean.shape)
 
     def _sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         import torch as th

@@ -38,6 +38,7 @@ from __future__ import annotations
 import json
 import platform
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -50,9 +51,14 @@ __all__ = [
     "LAYOUT_KEYS",
     "REASONS",
     "config_path",
+    "describe_env",
+    "RunRecord",
+    "capture_rule",
     "json_type_name",
+    "normalization_path",
     "read_config",
     "recorded_layout",
+    "save_model",
     "versions",
     "write_config",
 ]
@@ -74,6 +80,14 @@ REASONS = {"time_budget_s": "no time budget (inf)"}
 def config_path(model_path: str | Path) -> Path:
     """The JSON beside a model: ``x.zip`` -> ``x.json``."""
     return Path(model_path).with_suffix(".json")
+
+
+def normalization_path(model_path: str | Path) -> Path:
+    """Where a model's ``VecNormalize`` statistics go: ``model.zip`` -> ``vecnormalize.pkl``,
+    any other ``x.zip`` (a checkpoint, ``best_model.zip``) -> ``x_vecnormalize.pkl``."""
+    p = Path(model_path)
+    name = "vecnormalize.pkl" if p.stem == "model" else f"{p.stem}_vecnormalize.pkl"
+    return p.with_name(name)
 
 
 def json_type_name(x: Any) -> str:
@@ -189,3 +203,138 @@ def recorded_layout(config: Mapping[str, Any]) -> dict[str, Any]:
         if shape[0] in (base, base + 3):
             layout["observe_field"] = shape[0] == base + 3
     return layout
+
+
+def _vec_normalize(model: Any) -> Any:
+    get = getattr(model, "get_vec_normalize_env", None)
+    return get() if get is not None else None
+
+
+def save_model(model: Any, path: Path) -> Path:
+    """``model.save(path)`` through a temporary sibling renamed into place (never half a zip).
+
+    A model trained under ``VecNormalize`` also gets the statistics of that moment beside
+    it (:func:`agents.model_config.normalization_path`: ``model.zip`` ->
+    ``vecnormalize.pkl``), written the same way.
+    """
+    vn = _vec_normalize(model)
+    pairs = [(path, model.save)]
+    if vn is not None:
+        pairs.append((normalization_path(path), vn.save))
+    for target, save in pairs:
+        tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
+        try:
+            save(tmp)
+            tmp.replace(target)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+    return path
+
+
+@dataclass
+class RunRecord:
+    """What every JSON beside a saved model says: the run's settings and its progress.
+
+    Parameters
+    ----------
+    settings : dict
+        The run's constant part (algorithm, env id, learner, opponents, env config,
+        observation shape, arguments, command).
+    stats : agents.training.TimeBudget
+        The callback that counts steps' episodes and captures (its ``elapsed()``,
+        ``episodes`` and ``captures``).
+    captures_are : str or None
+        What a capture is for this learner (:func:`capture_rule`); None: not counted.
+    """
+
+    settings: dict[str, Any]
+    stats: Any
+    captures_are: str | None
+
+    def training(self, model: Any) -> dict[str, Any]:
+        """The progress so far: steps, wall-clock, episodes, captures."""
+        steps = int(model.num_timesteps)
+        train_s = self.stats.elapsed()
+        out: dict[str, Any] = {
+            "timesteps": steps,
+            "wall_clock_s": round(train_s, 1),
+            "steps_per_s": round(steps / train_s, 1) if train_s > 0 else None,
+            "episodes": self.stats.episodes,
+            "captures": self.stats.captures if self.captures_are else None,
+            "captures_are": self.captures_are,
+        }
+        if not self.captures_are:
+            out["captures_reason"] = (
+                "not counted: with terminate_on_capture=False a pursuer's episode runs to "
+                "max_cycles whatever happens, and its info does not say whether evaders "
+                "were caught"
+            )
+        return out
+
+    def write(
+        self,
+        model_path: Path,
+        model: Any,
+        kind: str,
+        saved: dict[str, Any] | None = None,
+        **training: Any,
+    ) -> Path:
+        """Write the JSON beside ``model_path`` (``x.zip`` -> ``x.json``), standard JSON.
+
+        Parameters
+        ----------
+        model_path : Path
+            The saved model.
+        model : BaseAlgorithm
+            The model (for its step count).
+        kind : str
+            What was saved: ``"checkpoint"``, ``"best_model"`` or ``"final"``.
+        saved : dict, optional
+            More about the save (the ``mean_reward`` of a best model).
+        **training
+            More entries of ``"training"`` (how the run ended, for the final model).
+        """
+        saved_as = {"as": kind, "timesteps": int(model.num_timesteps), **(saved or {})}
+        vn = _vec_normalize(model)
+        settings = {
+            **self.settings,
+            "vecnormalize": None if vn is None else normalization_path(model_path).name,
+        }
+        return write_config(model_path, settings, saved_as, {**self.training(model), **training})
+
+
+def capture_rule(learner: str, terminate_on_capture: bool) -> str | None:
+    """What an episode counted as a capture is, for the learner's team (None: not countable).
+
+    An evader's info says whether it was captured. A pursuer's info always says False
+    (it is never captured); its episode terminates, rather than truncates, exactly when
+    every evader has been captured, which needs ``terminate_on_capture`` (without it
+    the episode runs to ``max_cycles`` whatever happens, and nothing tells).
+    """
+    if not learner.startswith("pursuer"):
+        return f"episodes in which {learner} was captured"
+    if terminate_on_capture:
+        return "episodes that ended with every evader captured"
+    return None
+
+
+def describe_env(env: Any) -> dict[str, Any]:
+    """What a run records about its env (a single-agent env, reset once).
+
+    Returns
+    -------
+    dict
+        ``learner``, ``env_config`` (the resolved configuration, the map by its name),
+        ``opponents`` (agent id -> the policy's repr) and ``observation_shape``.
+    """
+    core = env.unwrapped
+    return {
+        "learner": core.learner,
+        "env_config": {
+            k: (v if not hasattr(v, "occupancy") else v.name)
+            for k, v in vars(core.penv.config).items()
+        },
+        "opponents": {a: repr(p) for a, p in core.policies.items()},
+        "observation_shape": list(core.observation_space.shape),
+    }

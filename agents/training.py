@@ -6,13 +6,19 @@ Gymnasium ids (``PursuitEnv/Evade-v0``, ...):
 
 - the envs: :func:`make_env` (a thunk for SB3's vec envs), :func:`make_venv` (single envs
   in subprocesses, or the batched copies of :class:`agents.envs.BatchedPursuitEnv`),
-  :func:`describe_env` (what a run records about its env), :func:`close_quietly`;
+  :func:`wrap_venv` (``VecNormalize`` and ``VecFrameStack`` over either),
+  :func:`close_quietly`; and :func:`json_kwargs` (the keywords for ``gymnasium.make`` of a
+  command line's JSON arguments);
+- the algorithm: :func:`make_model` (PPO, SAC or sb3-contrib's ``RecurrentPPO``);
 - the callbacks: :class:`TimeBudget` (a wall-clock budget; counts episodes and captures,
-  see :func:`capture_rule`), :class:`SeededEval` (evaluation on the same episodes every
+  see :func:`agents.model_config.capture_rule`), :class:`SeededEval` (evaluation on the same episodes every
   time), :class:`Checkpoints` and :class:`SaveBest` (each model saved with its JSON);
-- saving: :func:`save_model` (never half a zip), :func:`deferred_interrupt` (Ctrl-C held
-  while a file is written) and :class:`RunRecord`, which writes the JSON beside every
-  saved model in the format of :mod:`agents.model_config`.
+- saving: :func:`deferred_interrupt` (Ctrl-C held while a file is written), and from
+  :mod:`agents.model_config`: :func:`save_model` (never half a zip; the ``VecNormalize``
+  statistics beside it) and :class:`RunRecord`, which writes the JSON beside every
+  saved model;
+- the run folder: :func:`check_run_dir`, :func:`make_callbacks` (budget, evaluation with
+  its learning curve, checkpoints) and :func:`tensorboard_dir`.
 
 Needs the ``train`` extra (stable-baselines3, torch); ``import agents`` does not import it.
 """
@@ -20,24 +26,36 @@ Needs the ``train`` extra (stable-baselines3, torch); ``import agents`` does not
 from __future__ import annotations
 
 import contextlib
+import json
+import os
 import signal
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    SubprocVecEnv,
+    VecEnv,
+    VecFrameStack,
+    VecMonitor,
+    VecNormalize,
+)
 
 from pursuit_env.registration import GYM_IDS
 
-from .model_config import write_config
+from .learned import algo_class
+from .model_config import RunRecord, capture_rule, describe_env, json_type_name, save_model
 
 __all__ = [
     "Checkpoints",
+    "check_run_dir",
+    "make_callbacks",
+    "tensorboard_dir",
     "RunRecord",
     "SaveBest",
     "SeededEval",
@@ -46,25 +64,13 @@ __all__ = [
     "close_quietly",
     "deferred_interrupt",
     "describe_env",
+    "json_kwargs",
     "make_env",
+    "make_model",
     "make_venv",
     "save_model",
+    "wrap_venv",
 ]
-
-
-def capture_rule(learner: str, terminate_on_capture: bool) -> str | None:
-    """What an episode counted as a capture is, for the learner's team (None: not countable).
-
-    An evader's info says whether it was captured. A pursuer's info always says False
-    (it is never captured); its episode terminates, rather than truncates, exactly when
-    every evader has been captured, which needs ``terminate_on_capture`` (without it
-    the episode runs to ``max_cycles`` whatever happens, and nothing tells).
-    """
-    if not learner.startswith("pursuer"):
-        return f"episodes in which {learner} was captured"
-    if terminate_on_capture:
-        return "episodes that ended with every evader captured"
-    return None
 
 
 class TimeBudget(BaseCallback):
@@ -131,86 +137,6 @@ def deferred_interrupt(reraise: bool = True) -> Iterator[None]:
             raise KeyboardInterrupt
 
 
-def save_model(model: Any, path: Path) -> Path:
-    """``model.save(path)`` through a temporary sibling renamed into place (never half a zip)."""
-    tmp = path.with_name(f".{path.stem}.tmp.zip")
-    try:
-        model.save(tmp)
-        tmp.replace(path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
-
-
-@dataclass
-class RunRecord:
-    """What every JSON beside a saved model says: the run's settings and its progress.
-
-    Parameters
-    ----------
-    settings : dict
-        The run's constant part (algorithm, env id, learner, opponents, env config,
-        observation shape, arguments, command).
-    stats : TimeBudget
-        The callback that counts steps' episodes and captures.
-    captures_are : str or None
-        What a capture is for this learner (:func:`capture_rule`); None: not counted.
-    """
-
-    settings: dict[str, Any]
-    stats: TimeBudget
-    captures_are: str | None
-
-    def training(self, model: Any) -> dict[str, Any]:
-        """The progress so far: steps, wall-clock, episodes, captures."""
-        steps = int(model.num_timesteps)
-        train_s = self.stats.elapsed()
-        out: dict[str, Any] = {
-            "timesteps": steps,
-            "wall_clock_s": round(train_s, 1),
-            "steps_per_s": round(steps / train_s, 1) if train_s > 0 else None,
-            "episodes": self.stats.episodes,
-            "captures": self.stats.captures if self.captures_are else None,
-            "captures_are": self.captures_are,
-        }
-        if not self.captures_are:
-            out["captures_reason"] = (
-                "not counted: with terminate_on_capture=False a pursuer's episode runs to "
-                "max_cycles whatever happens, and its info does not say whether evaders "
-                "were caught"
-            )
-        return out
-
-    def write(
-        self,
-        model_path: Path,
-        model: Any,
-        kind: str,
-        saved: dict[str, Any] | None = None,
-        **training: Any,
-    ) -> Path:
-        """Write the JSON beside ``model_path`` (``x.zip`` -> ``x.json``), standard JSON.
-
-        Parameters
-        ----------
-        model_path : Path
-            The saved model.
-        model : BaseAlgorithm
-            The model (for its step count).
-        kind : str
-            What was saved: ``"checkpoint"``, ``"best_model"`` or ``"final"``.
-        saved : dict, optional
-            More about the save (the ``mean_reward`` of a best model).
-        **training
-            More entries of ``"training"`` (how the run ended, for the final model).
-        """
-        saved_as = {"as": kind, "timesteps": int(model.num_timesteps), **(saved or {})}
-        return write_config(
-            model_path, self.settings, saved_as, {**self.training(model), **training}
-        )
-
-
 class Checkpoints(BaseCallback):
     """Every ``save_freq`` calls: ``<prefix>_<steps>_steps.zip`` and its JSON in ``folder``.
 
@@ -253,16 +179,38 @@ class SaveBest(BaseCallback):
 
 
 class SeededEval(EvalCallback):
-    """EvalCallback on the same evaluation episodes every time (re-seeded before each)."""
+    """EvalCallback on the same evaluation episodes every time (re-seeded before each).
 
-    def __init__(self, *args: Any, eval_seed: int, **kwargs: Any):
+    With ``curve`` (an :class:`agents.curves.Curve`), each evaluation's episodes, as
+    ``(captured, length)``, are added to it: ``pursuer`` says what a capture is, as in
+    :class:`TimeBudget`.
+    """
+
+    def __init__(
+        self, *args: Any, eval_seed: int, curve: Any = None, pursuer: bool = False, **kwargs: Any
+    ):
         super().__init__(*args, **kwargs)
-        self.eval_seed = eval_seed
+        self.eval_seed, self.curve, self.pursuer = eval_seed, curve, pursuer
+        self.episodes: list[tuple[bool, int]] = []
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        super()._log_success_callback(locals_, globals_)
+        info = locals_["info"]
+        if locals_["done"] and "episode" in info:  # an episode evaluate_policy counts
+            caught = (
+                not info.get("TimeLimit.truncated", False) if self.pursuer else info.get("captured")
+            )
+            self.episodes.append((bool(caught), int(info["episode"]["l"])))
 
     def _on_step(self) -> bool:
-        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-            self.eval_env.seed(self.eval_seed)
-        return super()._on_step()
+        if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
+            return super()._on_step()
+        self.eval_env.seed(self.eval_seed)
+        self.episodes = []
+        keep_going = super()._on_step()
+        if self.curve is not None and self.episodes:
+            self.curve.add(self.num_timesteps, self.episodes)
+        return keep_going
 
 
 def make_env(env_id: str, kwargs: dict[str, Any], seed: int | None = None):
@@ -276,8 +224,6 @@ def make_env(env_id: str, kwargs: dict[str, Any], seed: int | None = None):
     def thunk():
         import multiprocessing
 
-        import gymnasium
-
         import pursuit_env  # noqa: F401 - registers the ids in a fresh worker process
 
         if multiprocessing.parent_process() is not None:
@@ -289,27 +235,6 @@ def make_env(env_id: str, kwargs: dict[str, Any], seed: int | None = None):
         return env
 
     return thunk
-
-
-def describe_env(env: gymnasium.Env) -> dict[str, Any]:
-    """What a run records about its env (a single-agent env, reset once).
-
-    Returns
-    -------
-    dict
-        ``learner``, ``env_config`` (the resolved configuration, the map by its name),
-        ``opponents`` (agent id -> the policy's repr) and ``observation_shape``.
-    """
-    core = env.unwrapped
-    return {
-        "learner": core.learner,
-        "env_config": {
-            k: (v if not hasattr(v, "occupancy") else v.name)
-            for k, v in vars(core.penv.config).items()
-        },
-        "opponents": {a: repr(p) for a, p in core.policies.items()},
-        "observation_shape": list(core.observation_space.shape),
-    }
 
 
 def make_venv(
@@ -357,3 +282,187 @@ def close_quietly(venv: VecEnv) -> None:
         for remote in getattr(inner, "remotes", []):
             remote.close()
         inner.closed = True
+
+
+def wrap_venv(
+    venv: VecEnv,
+    *,
+    normalize: bool = False,
+    frame_stack: int = 1,
+    gamma: float = 0.99,
+    training: bool = True,
+) -> VecEnv:
+    """``venv`` (monitored) under ``VecNormalize`` (``normalize``), then ``VecFrameStack``
+    of the last ``frame_stack`` observations (1: none), as :class:`agents.LearnedPolicy`
+    replays them.
+
+    The training envs (``training``) normalise observations and rewards (``gamma``: the
+    return estimate's discount) and update the statistics; an evaluation env normalises
+    observations only, with the statistics the evaluation callback copies from the
+    training env before each evaluation.
+    """
+    if normalize:
+        venv = VecNormalize(
+            venv, training=training, norm_obs=True, norm_reward=training, gamma=gamma
+        )
+    if frame_stack > 1:
+        venv = VecFrameStack(venv, frame_stack)
+    return venv
+
+
+def make_model(
+    algo: str,
+    venv: VecEnv,
+    *,
+    net_arch: list[int],
+    hyper: dict[str, Any],
+    lstm_hidden_size: int = 64,
+    **common: Any,
+) -> Any:
+    """A new SB3 model of ``algo`` on ``venv``.
+
+    Parameters
+    ----------
+    algo : {"ppo", "sac", "recurrent_ppo"}
+        PPO (``MlpPolicy``), SAC (``MlpPolicy``) or sb3-contrib's ``RecurrentPPO``
+        (``MlpLstmPolicy``: one LSTM of ``lstm_hidden_size`` for the policy, one for the
+        value, then the ``net_arch`` layers).
+    venv : VecEnv
+        The training envs.
+    net_arch : list of int
+        Hidden layers of the policy and value (or Q) networks.
+    hyper : dict
+        Hyperparameters by SB3 keyword; those the algorithm does not take are left out
+        (``learning_rate``, ``gamma``, ``batch_size`` for all; ``n_steps``, ``n_epochs``,
+        ``gae_lambda``, ``clip_range``, ``ent_coef`` for the PPOs; ``buffer_size``,
+        ``learning_starts`` for SAC).
+    lstm_hidden_size : int
+        ``RecurrentPPO``'s LSTM size.
+    **common
+        Passed as they are (``seed``, ``device``, ``tensorboard_log``, ``verbose``).
+    """
+    shared = ("learning_rate", "gamma", "batch_size")
+    ppo = (*shared, "n_steps", "n_epochs", "gae_lambda", "clip_range", "ent_coef")
+    sac = (*shared, "buffer_size", "learning_starts")
+    pick = {k: v for k, v in hyper.items() if k in (sac if algo == "sac" else ppo)}
+    cls = algo_class(algo)  # a ValueError for another name, ImportError without sb3-contrib
+    kw: dict[str, Any] = dict(net_arch=dict(pi=list(net_arch), vf=list(net_arch)))
+    if algo == "sac":
+        kw = dict(net_arch=list(net_arch))
+    elif algo == "recurrent_ppo":
+        kw["lstm_hidden_size"] = lstm_hidden_size
+    policy = "MlpLstmPolicy" if algo == "recurrent_ppo" else "MlpPolicy"
+    return cls(policy, venv, **pick, policy_kwargs=kw, **common)
+
+
+def check_run_dir(run_dir: Path) -> None:
+    """ValueError (naming ``--out-dir``) unless ``run_dir`` is a folder or can be made;
+    nothing is made."""
+    p = run_dir.absolute()
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--out-dir/--run-name: {run_dir} exists and is not a folder")
+    parent = p
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"--out-dir: cannot make {run_dir}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"--out-dir: cannot make {run_dir}: {parent} is not writable")
+
+
+def tensorboard_dir(path: str | None) -> str | None:
+    """``path`` if tensorboard is installed; else None, with a note on stderr."""
+    if path is None:
+        return None
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        import sys
+
+        print(
+            "--tensorboard-log ignored: tensorboard is not installed (pip install tensorboard)",
+            file=sys.stderr,
+        )
+        return None
+    return path
+
+
+def make_callbacks(
+    run_dir: Path,
+    record: RunRecord,
+    budget: TimeBudget,
+    eval_env: VecEnv,
+    *,
+    algo: str,
+    n_envs: int,
+    eval_freq: int,
+    n_eval_episodes: int,
+    eval_seed: int,
+    checkpoint_freq: int,
+    curve: Any = None,
+    verbose: int = 0,
+) -> CallbackList:
+    """A run's callbacks: ``budget``, then the evaluation, then the checkpoints.
+
+    The evaluation (every ``eval_freq`` env steps, 0: never) plays ``n_eval_episodes`` on
+    ``eval_env`` re-seeded ``eval_seed``, keeps ``eval/best_model.zip`` and adds a row to
+    ``curve``; a checkpoint (every ``checkpoint_freq`` env steps, 0: never) goes to
+    ``checkpoints/<algo>_<steps>_steps.zip``. The frequencies count all ``n_envs``
+    together; each model is saved with its JSON (``record``).
+    """
+    callbacks: list[BaseCallback] = [budget]
+    if eval_freq > 0:
+        callbacks.append(
+            SeededEval(
+                eval_env,
+                n_eval_episodes=n_eval_episodes,
+                eval_freq=max(eval_freq // n_envs, 1),
+                log_path=str(run_dir / "eval"),
+                best_model_save_path=None,  # SaveBest writes it, with its JSON
+                callback_on_new_best=SaveBest(run_dir / "eval", record),
+                deterministic=True,
+                verbose=verbose,
+                eval_seed=eval_seed,
+                curve=curve,
+                pursuer=budget.pursuer,
+            )
+        )
+    if checkpoint_freq > 0:
+        freq = max(checkpoint_freq // n_envs, 1)
+        callbacks.append(Checkpoints(freq, run_dir / "checkpoints", algo, record))
+    return CallbackList(callbacks)
+
+
+def _json_object(text: str, flag: str, what: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{flag} is not valid JSON ({e}): {text!r}") from None
+    if not isinstance(value, dict):
+        kind = json_type_name(value)
+        raise ValueError(f"{flag} must be a JSON object of {what}, got {kind}: {text!r}")
+    return value
+
+
+def json_kwargs(
+    env_kwargs: str, learner: str | None, opponents: str | None, opponent_kwargs: str
+) -> dict[str, Any]:
+    """Keywords for ``gymnasium.make(env_id, ...)`` from the command line's texts.
+
+    ``env_kwargs`` and ``opponent_kwargs`` are JSON objects; ``opponents`` a policy name or
+    a JSON object (agent id -> name). A ValueError names the flag (``--env-kwargs``,
+    ``--opponents``, ``--opponent-kwargs``) that is not JSON or not an object.
+    """
+    kwargs = _json_object(env_kwargs, "--env-kwargs", "env configuration keys")
+    if learner is not None:
+        kwargs["learner"] = learner
+    if opponents is not None:
+        kwargs["opponents"] = (
+            _json_object(opponents, "--opponents", "agent ids to policy names")
+            if opponents.lstrip().startswith("{")
+            else opponents
+        )
+    opp_kwargs = _json_object(opponent_kwargs, "--opponent-kwargs", "policy parameters")
+    if opp_kwargs:
+        kwargs["opponent_kwargs"] = opp_kwargs
+    return kwargs

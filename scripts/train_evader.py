@@ -1,16 +1,19 @@
-"""Train an evader (or a pursuer) with stable-baselines3 PPO or SAC against scripted policies.
+"""Train an evader (or a pursuer) with stable-baselines3 PPO, SAC or RecurrentPPO against scripted policies.
 
 Top to bottom: the arguments and their checks, the envs, the callbacks (time budget,
-periodic evaluation on separate seeds, checkpoints), the algorithm, training, and the
-final model saved as ``<out-dir>/<run-name>/model.zip`` with ``model.json`` next to it (the arguments,
-the env configuration and what the run did). ``agents.LearnedPolicy`` loads the pair and
-checks team and observation layout against the JSON; every checkpoint
-(``checkpoints/<algo>_<steps>_steps.zip``) and the best model of the evaluations
-(``eval/best_model.zip``) get their JSON too. Every JSON is standard JSON
-(:func:`pursuit_env.jsonio.write_json`: a non-finite number is ``null`` with a
-``<key>_reason`` beside it). The parts the script is built from live in the package:
-the envs, callbacks and saving in :mod:`agents.training`, the JSON's format, writer and
-reader in :mod:`agents.model_config`.
+periodic evaluation on held-out seeds, checkpoints), the algorithm, an optional warm
+start, training, and the final model saved as ``<out-dir>/<run-name>/model.zip`` with
+``model.json`` next to it (the arguments, the env configuration and what the run did),
+which ``agents.LearnedPolicy`` loads, checking team and observation layout. Every
+checkpoint (``checkpoints/<algo>_<steps>_steps.zip``) and ``eval/best_model.zip`` get
+their JSON too, and with ``--normalize`` their ``VecNormalize`` statistics
+(``vecnormalize.pkl`` beside ``model.zip``, named in the JSON). Each evaluation adds a
+row to the learning curve ``curve.csv`` (capture rate, Wilson 95% CI; mean survival,
+bootstrap 95% CI), drawn to ``curve.png``/``curve.pdf`` (:mod:`agents.curves`). Memory:
+``--frame-stack N`` or ``--algo recurrent_ppo`` (sb3-contrib); a warm start:
+``--bc-from NAME --bc-steps N`` clones a scripted policy first (:mod:`agents.bc`). JSON
+is standard (a non-finite number is ``null`` with a ``<key>_reason``). The parts live in
+:mod:`agents.training` and :mod:`agents.model_config` (the JSON's format and writer).
 
 Every argument is checked before anything is made: a bad one is one line on stderr and
 exit status 2, with no run folder left behind. Ctrl-C (``KeyboardInterrupt``) stops the
@@ -24,12 +27,15 @@ Examples (docs/training.md has the commands behind the shipped model):
   python scripts/train_evader.py --learner pursuer_0 --opponents LearnedPolicy \\
       --opponent-kwargs '{"path": "models/evader_ppo.zip"}'
   python scripts/train_evader.py --algo sac --n-envs 1 --total-timesteps 20000
+  python scripts/train_evader.py --normalize --frame-stack 4 --vec-env batched --n-envs 32 \\
+      --n-steps 128 --batch-size 256
+  python scripts/train_evader.py --env-id PursuitEnv/Pursue-v0 --bc-from WavePursuer \\
+      --bc-steps 20000
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import shlex
@@ -40,25 +46,28 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium
-import stable_baselines3 as sb3
 import torch
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
-from agents.model_config import json_type_name
+from agents.bc import check_teacher, warm_start
+from agents.curves import Curve
+from agents.learned import algo_class
 from agents.training import (
-    Checkpoints,
     RunRecord,
-    SaveBest,
-    SeededEval,
     TimeBudget,
     capture_rule,
+    check_run_dir,
     close_quietly,
     deferred_interrupt,
     describe_env,
+    json_kwargs,
+    make_callbacks,
     make_env,
+    make_model,
     make_venv,
     save_model,
+    tensorboard_dir,
+    wrap_venv,
 )
 from pursuit_env.cli import ArgsParser, arg, one_line
 from pursuit_env.registration import GYM_IDS  # importing pursuit_env registers the ids
@@ -66,6 +75,15 @@ from pursuit_env.registration import GYM_IDS  # importing pursuit_env registers 
 #: Exit status of a bad argument (as argparse's) and of a run stopped by Ctrl-C (128 + SIGINT).
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+#: The arguments that are SB3 hyperparameters (:func:`agents.training.make_model` keeps
+#: those of the algorithm).
+HYPERPARAMETERS = ("learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "gae_lambda")
+HYPERPARAMETERS += ("clip_range", "ent_coef", "buffer_size", "learning_starts")
+#: The smallest value of each integer argument (of those with a lower bound only).
+AT_LEAST = dict.fromkeys(("total_timesteps", "n_envs", "batch_size", "n_steps", "n_epochs"), 1)
+AT_LEAST |= dict.fromkeys(("buffer_size", "n_eval_episodes", "torch_threads", "frame_stack"), 1)
+AT_LEAST |= {"lstm_hidden_size": 1, "bc_steps": 2, "bc_epochs": 1}
+AT_LEAST |= dict.fromkeys(("learning_starts", "eval_freq", "checkpoint_freq"), 0)
 #: The largest seed: SB3 seeds numpy's legacy generator, which takes 32 bits.
 MAX_SEED = 2**32 - 1
 
@@ -95,7 +113,11 @@ class Args:
         "{}",
         help='JSON dict of env configuration keys, e.g. \'{"map": "cluttered", "max_cycles": 300}\'',
     )
-    algo: str = arg("ppo", help="ppo or sac", choices=["ppo", "sac"])
+    algo: str = arg(
+        "ppo",
+        help="ppo, sac or recurrent_ppo (sb3-contrib's RecurrentPPO, MlpLstmPolicy; needs sb3-contrib)",
+        choices=["ppo", "sac", "recurrent_ppo"],
+    )
     total_timesteps: int = arg(
         1_000_000,
         help="env steps to train for (all envs together); --time-budget-s may stop earlier",
@@ -132,6 +154,20 @@ class Args:
     gae_lambda: float = arg(0.95, help="PPO: GAE lambda")
     clip_range: float = arg(0.2, help="PPO: clipping parameter")
     ent_coef: float = arg(0.0, help="PPO: entropy coefficient (SAC tunes its own)")
+    lstm_hidden_size: int = arg(64, help="recurrent_ppo: LSTM size (one for policy, one for value)")
+    normalize: bool = arg(
+        False,
+        help="VecNormalize the training envs (observations and rewards; the evaluation env's observations with the same statistics); saved beside every model",
+    )
+    frame_stack: int = arg(
+        1, help="stack the last N observations (VecFrameStack) as the model's input; 1: none"
+    )
+    bc_from: str | None = arg(
+        None,
+        help="behaviour-clone this scripted policy spec NAME[:k=v,...] of agents (e.g. WavePursuer, HarmonicEvader) in the learner's seat before RL (ppo, sac)",
+    )
+    bc_steps: int = arg(20_000, help="--bc-from: env steps of the scripted policy to clone")
+    bc_epochs: int = arg(10, help="--bc-from: epochs of the supervised loop")
     buffer_size: int = arg(100_000, help="SAC: replay buffer size")
     learning_starts: int = arg(1000, help="SAC: random steps before learning")
     eval_freq: int = arg(
@@ -162,53 +198,6 @@ def flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def json_arg(text: str, name: str, what: str) -> dict[str, Any]:
-    """The JSON object of argument ``name``; :class:`UsageError` if not JSON or not an object.
-
-    Parameters
-    ----------
-    text : str
-        The argument's text.
-    name : str
-        The :class:`Args` field, for the message.
-    what : str
-        What the object maps, for the message (e.g. ``"env configuration keys"``).
-    """
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise UsageError(f"{flag(name)} is not valid JSON ({e}): {text!r}") from None
-    if not isinstance(value, dict):
-        raise UsageError(
-            f"{flag(name)} must be a JSON object of {what}, got {json_type_name(value)}: {text!r}"
-        )
-    return value
-
-
-def gym_kwargs(args: Args) -> dict[str, Any]:
-    """Keywords for ``gymnasium.make(args.env_id, ...)``: env config, learner, opponents.
-
-    Raises
-    ------
-    UsageError
-        If ``--env-kwargs``, ``--opponents`` (given as JSON) or ``--opponent-kwargs`` is not
-        a JSON object.
-    """
-    kwargs = json_arg(args.env_kwargs, "env_kwargs", "env configuration keys")
-    if args.learner is not None:
-        kwargs["learner"] = args.learner
-    if args.opponents is not None:
-        opp = args.opponents
-        if opp.lstrip().startswith("{"):
-            kwargs["opponents"] = json_arg(opp, "opponents", "agent ids to policy names")
-        else:
-            kwargs["opponents"] = opp
-    opp_kwargs = json_arg(args.opponent_kwargs, "opponent_kwargs", "policy parameters")
-    if opp_kwargs:
-        kwargs["opponent_kwargs"] = opp_kwargs
-    return kwargs
-
-
 def _int_at_least(args: Args, name: str, lo: int) -> None:
     value = getattr(args, name)
     if value < lo:
@@ -237,12 +226,14 @@ def check_args(args: Args) -> None:
     UsageError
         Naming the first bad argument and what is allowed.
     """
-    for name in ("total_timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size"):
-        _int_at_least(args, name, 1)
-    for name in ("n_eval_episodes", "torch_threads"):
-        _int_at_least(args, name, 1)
-    for name in ("learning_starts", "eval_freq", "checkpoint_freq"):
-        _int_at_least(args, name, 0)
+    for name, lo in AT_LEAST.items():
+        _int_at_least(args, name, lo)
+    try:
+        algo_class(args.algo)  # recurrent_ppo: sb3-contrib installed?
+    except ImportError as e:
+        raise UsageError(f"--algo {e}") from None
+    if args.bc_from is not None and args.algo not in ("ppo", "sac"):
+        raise UsageError(f"--bc-from clones into a ppo or sac policy, not --algo {args.algo}")
     if not 0 <= args.seed <= MAX_SEED:
         raise UsageError(f"{flag('seed')} must be an integer in [0, {MAX_SEED}], got {args.seed}")
     eval_seed = args.seed + args.eval_seed_offset
@@ -263,7 +254,7 @@ def check_args(args: Args) -> None:
     _number_in(args, "gae_lambda", 0, 1)
     _positive(args, "clip_range")
     _number_in(args, "ent_coef", 0)
-    if args.algo == "ppo" and args.n_steps * args.n_envs <= 1:
+    if args.algo != "sac" and args.n_steps * args.n_envs <= 1:
         raise UsageError(
             "--n-steps x --n-envs must be > 1 for PPO (SB3 normalises the advantages over "
             f"a rollout), got {args.n_steps} x {args.n_envs}"
@@ -280,20 +271,6 @@ def check_args(args: Args) -> None:
         )
     if args.run_name is not None and not args.run_name.strip():
         raise UsageError(f"{flag('run_name')} must not be empty")
-
-
-def check_run_dir(run_dir: Path) -> None:
-    """:class:`UsageError` unless ``run_dir`` is a folder or can be made (nothing is made)."""
-    p = run_dir.absolute()
-    if p.exists() and not p.is_dir():
-        raise UsageError(f"--out-dir/--run-name: {run_dir} exists and is not a folder")
-    parent = p
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UsageError(f"--out-dir: cannot make {run_dir}: {parent} is a file, not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"--out-dir: cannot make {run_dir}: {parent} is not writable")
 
 
 # --- the run ----------------------------------------------------------------------------
@@ -324,7 +301,10 @@ def prepare(args: Args, argv: list[str] | None) -> Setup:
     """
     t_start, load_start = time.perf_counter(), os.getloadavg()[0]
     check_args(args)
-    kwargs = gym_kwargs(args)
+    try:
+        kwargs = json_kwargs(args.env_kwargs, args.learner, args.opponents, args.opponent_kwargs)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     try:
         env = gymnasium.make(args.env_id, **kwargs).unwrapped
     except (TypeError, ValueError, KeyError, OSError) as e:
@@ -338,12 +318,20 @@ def prepare(args: Args, argv: list[str] | None) -> Setup:
     finally:
         env.close()
     probe = describe_env(env)
+    try:
+        if args.bc_from is not None:
+            check_teacher(args.bc_from, probe["learner"])
+    except ValueError as e:
+        raise UsageError(f"--bc-from: {one_line(e)}") from None
     run_name = args.run_name or (
         f"{args.algo}_{args.env_id.split('/')[-1]}_{probe['learner']}_s{args.seed}_"
         f"{time.strftime('%Y%m%d-%H%M%S')}"
     )
     run_dir = Path(args.out_dir) / run_name
-    check_run_dir(run_dir)
+    try:
+        check_run_dir(run_dir)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     return Setup(args, argv, kwargs, probe, run_dir, run_name, t_start, load_start)
 
 
@@ -371,8 +359,10 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_USAGE
         torch.set_num_threads(args.torch_threads)
         batched = args.vec_env == "batched"
+        wrap = dict(normalize=args.normalize, frame_stack=args.frame_stack, gamma=args.gamma)
         try:
             venv = make_venv(args.env_id, setup.kwargs, args.n_envs, args.seed, batched)
+            venv = wrap_venv(venv, **wrap)
         except (TypeError, ValueError) as e:
             if not batched:
                 raise
@@ -381,6 +371,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             eval_seed = args.seed + args.eval_seed_offset
             eval_env = VecMonitor(DummyVecEnv([make_env(args.env_id, setup.kwargs, eval_seed)]))
+            eval_env = wrap_venv(eval_env, **wrap, training=False)
             try:
                 return train(setup, venv, eval_env)
             finally:
@@ -403,8 +394,9 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
     args, kwargs, probe = setup.args, setup.kwargs, setup.probe
     run_dir, run_name, argv = setup.run_dir, setup.run_name, setup.argv
     learner = probe["learner"]
+    pursuer = learner.startswith("pursuer")
     captures_are = capture_rule(learner, probe["env_config"]["terminate_on_capture"])
-    budget = TimeBudget(args.time_budget_s, pursuer=learner.startswith("pursuer"))
+    budget = TimeBudget(args.time_budget_s, pursuer=pursuer)
     record = RunRecord(
         settings={
             "algo": args.algo,
@@ -414,6 +406,8 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
             "gym_kwargs": kwargs,
             "env_config": probe["env_config"],
             "observation_shape": probe["observation_shape"],
+            "frame_stack": args.frame_stack,
+            "bc": None,
             "args": dataclasses.asdict(args),
             "command": "python scripts/train_evader.py "
             + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])),
@@ -422,65 +416,31 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
         captures_are=captures_are,
     )
 
-    # --- callbacks --------------------------------------------------------------------------
-    callbacks: list[BaseCallback] = [budget]
-    if args.eval_freq > 0:
-        callbacks.append(
-            SeededEval(
-                eval_env,
-                n_eval_episodes=args.n_eval_episodes,
-                eval_freq=max(args.eval_freq // args.n_envs, 1),
-                log_path=str(run_dir / "eval"),
-                best_model_save_path=None,  # SaveBest writes it, with its JSON
-                callback_on_new_best=SaveBest(run_dir / "eval", record),
-                deterministic=True,
-                verbose=args.verbose,
-                eval_seed=args.seed + args.eval_seed_offset,
-            )
-        )
-    if args.checkpoint_freq > 0:
-        freq = max(args.checkpoint_freq // args.n_envs, 1)
-        callbacks.append(Checkpoints(freq, run_dir / "checkpoints", args.algo, record))
+    curve = Curve(run_dir / "curve.csv", dt=probe["env_config"]["dt"])
+    keys = ("algo", "n_envs", "eval_freq", "n_eval_episodes", "checkpoint_freq", "verbose")
+    callbacks = make_callbacks(
+        run_dir, record, budget, eval_env, **{k: getattr(args, k) for k in keys},
+        eval_seed=args.seed + args.eval_seed_offset, curve=curve,
+    )  # fmt: skip
 
-    # --- the algorithm ----------------------------------------------------------------------
-    tb = args.tensorboard_log
-    if tb is not None:
-        try:
-            import tensorboard  # noqa: F401
-        except ImportError:
-            print(
-                "--tensorboard-log ignored: tensorboard is not installed (pip install tensorboard)",
-                file=sys.stderr,
-            )
-            tb = None
-    common = dict(
-        policy="MlpPolicy",
-        env=venv,
-        learning_rate=args.learning_rate,
-        gamma=args.gamma,
-        batch_size=args.batch_size,
-        seed=args.seed,
-        device=args.device,
-        tensorboard_log=tb,
-        verbose=args.verbose,
-    )
-    if args.algo == "ppo":
-        model = sb3.PPO(
-            **common,
-            n_steps=args.n_steps,
-            n_epochs=args.n_epochs,
-            gae_lambda=args.gae_lambda,
-            clip_range=args.clip_range,
-            ent_coef=args.ent_coef,
-            policy_kwargs=dict(net_arch=dict(pi=list(args.net_arch), vf=list(args.net_arch))),
-        )
-    else:
-        model = sb3.SAC(
-            **common,
-            buffer_size=args.buffer_size,
-            learning_starts=args.learning_starts,
-            policy_kwargs=dict(net_arch=list(args.net_arch)),
-        )
+    # --- the algorithm (and the warm start) ---------------------------------------------------
+    hyper = {k: getattr(args, k) for k in HYPERPARAMETERS}
+    model = make_model(
+        args.algo, venv, net_arch=list(args.net_arch), hyper=hyper,
+        lstm_hidden_size=args.lstm_hidden_size, seed=args.seed, device=args.device,
+        tensorboard_log=tensorboard_dir(args.tensorboard_log), verbose=args.verbose,
+    )  # fmt: skip
+    if args.bc_from is not None:  # the training env's settings and seeds, not the evaluation's
+        print(f"cloning {args.bc_from} for {args.bc_steps} steps", flush=True)
+        bc = warm_start(
+            model, args.env_id, kwargs, args.bc_from, args.bc_steps, seed=args.seed,
+            frame_stack=args.frame_stack, epochs=args.bc_epochs,
+        )  # fmt: skip
+        record.settings["bc"] = bc
+        print(
+            f"cloned {args.bc_from}: final loss {bc['final_loss']:.4f}, held-out agreement "
+            f"(mean cosine) {bc['agreement_before']:.3f} -> {bc['agreement']:.3f}", flush=True
+        )  # fmt: skip
 
     # --- train: Ctrl-C stops it, and the model is saved all the same --------------------------
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -493,14 +453,14 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
     try:
         model.learn(
             total_timesteps=args.total_timesteps,
-            callback=CallbackList(callbacks),
+            callback=callbacks,
             progress_bar=args.progress_bar,
             tb_log_name=run_name,
         )
     except KeyboardInterrupt:
         interrupted = True
 
-    # --- save the model and its config (a second Ctrl-C is not let through) -----------------
+    # --- save the model, its config and the curve (a second Ctrl-C is not let through) -------
     model_path = run_dir / "model.zip"
     stopped_by = (
         "interrupt" if interrupted else "time_budget" if budget.stopped else "total_timesteps"
@@ -521,6 +481,10 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
                 round(os.getloadavg()[0], 2),
             ],
         )
+        try:
+            curve.plot(title=f"{learner} ({args.algo}) on {args.env_id}")
+        except ImportError:
+            print("curve.png not drawn: matplotlib is not installed (viz extra)", file=sys.stderr)
     captures = f"{tr['captures']} captures" if captures_are else "captures not counted"
     end = f"interrupted at {tr['timesteps']} steps" if interrupted else f"stopped by {stopped_by}"
     print(

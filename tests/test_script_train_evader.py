@@ -199,7 +199,6 @@ def test_sac_smoke_and_algorithm_detection_without_config(tmp_path):
         (["--net-arch", "64", "0"], "--net-arch must be layer sizes >= 1, got [64, 0]"),
         (["--gamma", "1.5"], "--gamma must be a finite number in [0, 1], got 1.5"),
         (["--n-steps", "1", "--n-envs", "1"], "--n-steps x --n-envs must be > 1"),
-        (["--vec-env", "batched", "--env-kwargs", '{"observe_field": true}'], "observe_field"),
     ],
 )
 def test_bad_args_exit_2_with_one_line_and_no_run_folder(tmp_path, capsys, argv, message):
@@ -224,7 +223,7 @@ def test_bad_args_out_dir_a_file_and_argparse(tmp_path, capsys):
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert (
         last
-        == "train_evader.py: error: argument --algo: invalid choice: 'dqn' (choose from 'ppo', 'sac')"
+        == "train_evader.py: error: argument --algo: invalid choice: 'dqn' (choose from 'ppo', 'sac', 'recurrent_ppo')"
     )
 
 
