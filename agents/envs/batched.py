@@ -7,9 +7,14 @@ The copies live in :class:`pursuit_env.batch.BatchedCopies`, which steps every a
 every copy in one compiled call and builds every observation in another. The opponents
 play through their batch hook (:meth:`agents.base.Policy.batch_player`): the wave and
 diffusion pursuers advance the fields of all copies in one call of the substep kernel
-(Dirichlet walls; BVP-2 pins each copy's own start, a different stencil per copy); every
-other policy runs as one object per copy, bound to that copy's state, with the same
-results and no batch speed-up.
+(Dirichlet walls; BVP-2 pins each copy's own start, a different stencil per copy); the
+harmonic pursuer, the harmonic and random evaders and the passive targets play through
+one player for all copies (quasi-stationary fields re-solved per copy, distance tests and
+constant motions as arrays). Every other policy runs as one object per copy, bound to that
+copy's state, with the same results and no batch speed-up, and the env says so once, in
+one log line of the ``agents.envs.batched`` logger: a warning when the policy is a
+:class:`~agents.LearnedPolicy` (one forward pass per copy and step: a pass over all
+copies rounds differently in torch, so it would not be bit-identical), info otherwise.
 
 The single env is the same code with one copy, so copy ``i`` of a batch seeded ``s``
 plays exactly the episodes of :class:`~agents.envs.SingleAgentEnv` seeded ``s + i``
@@ -32,6 +37,7 @@ Example
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -44,7 +50,7 @@ from pursuit_env.batch import BatchedCopies
 from pursuit_env.step import check_actions
 
 from ..base import CopyPlayer
-from .opponents import EpisodeSeeds, Opponents
+from .opponents import EpisodeSeeds, Opponents, PerCopy
 
 __all__ = ["BatchedPursuitVectorEnv", "LearnerCopies"]
 
@@ -106,6 +112,7 @@ class LearnerCopies:
             self.sim, self.threads, batched=batch_opponents
         )
         self._rows = [(self.possible_agents.index(a), p) for a, p in self.opponents.items()]
+        _say_per_copy(self.opponents)
         self._seeds = [EpisodeSeeds() for _ in range(self.num_envs)]
         self._every = np.ones(self.num_envs, dtype=bool)  # run: every copy (never written)
         self.observation_space = core.observation_space
@@ -140,6 +147,30 @@ class LearnerCopies:
         rewards, terminated, truncated, after = core.step(u, run, live)
         infos = [row[0] for row in core.infos(agents=(learner,), after=after)]
         return rewards[:, learner].copy(), terminated[:, learner].copy(), truncated, infos
+
+
+#: Where the batched envs say which opponents run one policy object per copy.
+log = logging.getLogger("agents.envs.batched")
+
+
+def _say_per_copy(players: Mapping[str, CopyPlayer]) -> None:
+    """One log line naming the opponents that play one policy object per copy: a warning
+    when one is learned (a model's forward pass per copy and step), else info."""
+    per_copy = {a: p.policies[0] for a, p in players.items() if isinstance(p, PerCopy)}
+    if not per_copy:
+        return
+    names = ", ".join(f"{a}: {pol!r}" for a, pol in per_copy.items())
+    learned = [a for a, pol in per_copy.items() if type(pol).__name__ == "LearnedPolicy"]
+    if learned:
+        log.warning(
+            "the batched env plays %s one policy object per copy (%s): a learned opponent "
+            "runs one forward pass per copy and step, since a pass over all copies rounds "
+            "differently and would not be bit-identical to SingleAgentEnv",
+            ", ".join(learned),
+            names,
+        )
+    else:
+        log.info("the batched env plays one policy object per copy for %s (no batch hook)", names)
 
 
 class BatchedPursuitVectorEnv(gymnasium.vector.VectorEnv):

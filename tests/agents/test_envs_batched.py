@@ -407,3 +407,25 @@ def test_opponents_by_mapping_with_specs_and_instances():
         act = rng.uniform(-1, 1, size=(2, 2)).astype(np.float32)
         for x, y in zip(ref.step(act)[:3], bat.step(act)[:3], strict=True):
             np.testing.assert_array_equal(x, y)
+
+
+def test_a_learned_opponent_runs_per_copy_says_so_once_and_equals_separate_envs(caplog):
+    import logging
+    from pathlib import Path
+
+    shipped = Path(__file__).resolve().parents[2] / "models" / "evader_ppo.zip"
+    if not shipped.exists():
+        pytest.skip("no shipped model")
+    kw = dict(learner="pursuer_0", opponents="LearnedPolicy", max_cycles=30, map="open",
+              opponent_kwargs={"path": str(shipped), "check_layout": False})  # fmt: skip
+    with caplog.at_level(logging.INFO, logger="agents.envs.batched"):
+        venv = BatchedPursuitEnv(3, **kw)
+    said = [r for r in caplog.records if r.name == "agents.envs.batched"]
+    assert len(said) == 1 and said[0].levelno == logging.WARNING
+    assert "evader_0" in said[0].getMessage() and "LearnedPolicy" in said[0].getMessage()
+    assert isinstance(venv.opponents["evader_0"], PerCopy)
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="agents.envs.batched"):
+        BatchedPursuitEnv(2, learner="pursuer_0", opponents="HarmonicEvader")
+    assert not caplog.records  # every opponent batched: nothing to say
+    assert_same_run(3, 40, chase=True, **kw)
