@@ -1,19 +1,9 @@
-"""The paper's claims (Section VII), each with the rule that judges it on measured episodes.
-
-A scenario plays its episodes over the seeds of a :class:`Context` and returns its
-:class:`Claim` objects (the claim, the rule, the numbers measured for it and the verdict),
-the per-cell numbers behind them and the episodes, which the figures draw. Every
-scenario, metric and rule is the pre-registered protocol, ``docs/paper/protocol.md``;
-each claim has one primary entry (reflecting walls, the tuned wave regime) and its
-crossed variants as further entries (``primary=False``). Every wave claim is a paired
-contrast against the harmonic pursuer on the same seeds
-(:func:`pursuit_env.analysis.paired_contrast`).
-"""
+"""Scenarios B, C and D (Figs. 14-20): the harmonic and random evaders, locks and
+curvature, and the sensitivity sweep of the wave pursuer."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
@@ -33,279 +23,22 @@ from pursuit_env.analysis import (
     lock_fraction,
     paired_contrast,
     post_closing_quantile,
-    time_in_box,
-    x_reversals_in_box,
 )
 from pursuit_env.rollout import Episode
 
-from .episodes import RING_CORRIDOR, Run, kw, play_all
-
-__all__ = [
-    "A_PURSUERS",
-    "A_TARGETS",
-    "LOCKED",
-    "SAFE",
-    "TUNING_MAP",
-    "TUNING_SEEDS",
-    "VERDICT_SEEDS",
-    "WALLS",
-    "WAVE_REGIMES",
-    "Claim",
-    "Context",
-    "b3_holds",
-    "episode_metrics",
-    "scenario_a",
-    "scenario_b",
-    "scenario_c",
-    "scenario_d",
-    "sensitivity",
-]
-
-#: The harmonic evader's safe distance in metres (Figs. 14-15).
-SAFE = 4.0
-#: A pursuer is *locked* on an episode when at least this fraction of its post-closing
-#: time is within :data:`~pursuit_env.analysis.LOCK_RADIUS` (protocol, section 3).
-LOCKED = 0.95
-#: The protocol's verdict seeds: at least this many per cell (seeds 0..19).
-VERDICT_SEEDS = 20
-#: The seeds ``scripts/sweep_wave.py`` tunes the wave pursuer on, and its map: disjoint
-#: from every verdict seed and map (protocol, section 1).
-TUNING_SEEDS = list(range(1000, 1008))
-TUNING_MAP = "cluttered:1"
-#: The verdict map of scenarios B-D (``cluttered``, seed 0).
-B_MAP = "cluttered:0"
-
-#: Scenario A's targets: policy name and parameters (heading in rad, speeds in m/s).
-A_TARGETS = {
-    "stationary": ("StationaryTarget", kw()),
-    "linear": ("LinearTarget", kw(heading=0.0, speed=0.5)),
-    "slow": ("LinearTarget", kw(heading=0.0, speed=0.2)),
-    # Along x (the normal of heading pi/2): 4 f A = 1.2 m/s >= v_p; no drift.
-    "oscillating": (
-        "SinusoidalTarget",
-        kw(heading=math.pi / 2, speed=0.0, amplitude=2.0, frequency=0.15),
-    ),
-    # The mechanism the paper gives for Fig. 11: a target that counters the tracker's moves.
-    "reactive": ("CounterEvader", kw(axis_heading=0.0, gain=1.0, drift_speed=0.0)),
-}
-#: Scenario A's pursuers, by the paper's names (eq. 37 saturated, agents.paper.saturated).
-A_PURSUERS = {
-    "Laplace": "SaturatedHarmonic",
-    "Diffusion": "SaturatedDiffusion",
-    "Wave": "SaturatedWave",
-}
-#: The wave pursuer's two regimes crossed in B: the tuned defaults (primary) and a lightly
-#: damped one close to eq. 3.
-WAVE_REGIMES = {"tuned": kw(), "light": kw(damping=1.0)}
-#: The evader's wall conditions crossed in B-D (the first is primary).
-WALLS = ("reflecting", "absorbing")
-
-
-@dataclass
-class Claim:
-    """A claim of the paper, the numbers measured for it and the verdict of its rule.
-
-    ``primary`` marks the one entry per claim that is the verdict (reflecting walls, the
-    tuned wave regime); ``variant`` names the crossed choices of the others. ``control``
-    (C, D) is the harmonic pursuer's name and its numbers beside the wave pursuer's;
-    ``contrast`` is the paired wave-minus-harmonic statistic the headline figure draws.
-    """
-
-    scenario: str
-    figure: str
-    claim: str
-    rule: str
-    measured: dict = field(default_factory=dict)
-    holds: bool | None = None
-    primary: bool = True
-    variant: dict = field(default_factory=dict)
-    control: dict | None = None
-    contrast: dict | None = None
-
-
-@dataclass
-class Context:
-    """What every scenario shares: the seeds, the worker processes, the episode length."""
-
-    seeds: list[int]
-    processes: int
-    max_cycles: int
-    wave_kw: tuple = ()
-
-
-def _contrast_dict(c: PairedContrast, metric: str, wave: str, control: str) -> dict:
-    return {
-        "metric": metric,
-        "wave": wave,
-        "control": control,
-        "alternative": c.alternative,
-        "mean_difference": c.mean,
-        "low": c.low,
-        "high": c.high,
-        "p": c.p,
-        "n": c.n,
-    }
-
-
-def a_run(ctx: Context, pursuer: str, pursuer_kw: tuple, target: str, seed: int) -> Run:
-    """An episode of scenario A: ring room, target top speed 2 m/s, terminate on capture."""
-    tcls, tkw = A_TARGETS[target]
-    return Run(pursuer, pursuer_kw, tcls, tkw, "ring_room", 2.0, ctx.max_cycles, True, seed, "ring")
-
-
-def b_run(
-    ctx: Context,
-    pursuer: str,
-    pursuer_kw: tuple,
-    evader: str,
-    evader_kw: tuple,
-    speed: float,
-    seed: int,
-) -> Run:
-    """An episode of scenarios B-D: cluttered map (seed 0), random starts, no termination."""
-    return Run(
-        pursuer, pursuer_kw, evader, evader_kw, B_MAP, speed, ctx.max_cycles, False, seed, "random"
-    )
-
-
-def _play_grouped(ctx: Context, runs: dict) -> dict:
-    """Play ``{key: [Run per seed]}`` in one pool; ``{key: [Episode per seed]}``."""
-    keys = list(runs)
-    eps = play_all([r for k in keys for r in runs[k]], ctx.processes)
-    n = len(ctx.seeds)
-    return {k: eps[i * n : (i + 1) * n] for i, k in enumerate(keys)}
-
-
-def scenario_a(ctx: Context) -> tuple[list[Claim], dict, dict]:
-    """Figs. 11-13: the three saturated-descent pursuers against passive targets on the ring.
-
-    Returns
-    -------
-    claims : list of Claim
-        A1 (equal on the stationary, linear and slow targets), A2 (Laplace paralysed;
-        primary: oscillating, non-primary: reactive), A3 (diffusion lags, wave follows;
-        the same two entries).
-    details : dict
-        Per pursuer and target: captures, capture time, time in the corridor, reversals.
-    episodes : dict
-        ``(pursuer name, target name) -> episodes``, one per seed.
-    """
-    res = _play_grouped(
-        ctx,
-        {
-            (p, t): [a_run(ctx, cls, ctx.wave_kw if p == "Wave" else kw(), t, s) for s in ctx.seeds]
-            for p, cls in A_PURSUERS.items()
-            for t in A_TARGETS
-        },
-    )
-    n = len(ctx.seeds)
-    horizon = ctx.max_cycles * 0.1
-    table = {}
-    for (p, t), e in res.items():
-        times = [x.capture_time if x.capture_time is not None else math.nan for x in e]
-        table[(p, t)] = {
-            "captured": sum(np.isfinite(times)),
-            "times": times,
-            "censored": [v if np.isfinite(v) else horizon for v in times],
-            "capture_time": bootstrap_mean_ci(times),
-            "corridor_time": bootstrap_mean_ci([time_in_box(x, RING_CORRIDOR) for x in e]),
-            "reversals": bootstrap_mean_ci([x_reversals_in_box(x, RING_CORRIDOR) for x in e]),
-        }
-    # A1: equal on the first three targets.
-    eq = {}
-    for t in ("stationary", "linear", "slow"):
-        rates = [table[(p, t)]["captured"] / n for p in A_PURSUERS]
-        times = [table[(p, t)]["capture_time"][0] for p in A_PURSUERS]
-        spread = (
-            (max(times) - min(times)) / max(min(times), 1e-9)
-            if all(np.isfinite(times))
-            else math.inf
-        )
-        eq[t] = {"capture_rates": rates, "mean_capture_times_s": times, "relative_spread": spread}
-    a1 = Claim(
-        "A",
-        "11-13",
-        "Stationary, linear and slow targets: the three pursuers are equivalent (all converge).",
-        "every pursuer captures >= 90% of episodes on each of the three targets, and the mean "
-        "capture times differ by at most 20% between pursuers",
-        {
-            t: {
-                k: (np.round(v, 3).tolist() if isinstance(v, list) else round(v, 3))
-                for k, v in d.items()
-            }
-            for t, d in eq.items()
-        },
-    )
-    a1.holds = all(
-        min(d["capture_rates"]) >= 0.9 and d["relative_spread"] <= 0.2 for d in eq.values()
-    )
-    a2s, a3s = [], []
-    half = 0.5 * horizon
-    for target in ("oscillating", "reactive"):
-        primary = target == "oscillating"
-        lap = table[("Laplace", target)]
-        a2 = Claim(
-            "A",
-            "11",
-            "Oscillating target: the quasi-stationary Laplace pursuer is paralysed "
-            "(a limit cycle in the corridor).",
-            f"against the {target} target the Laplace pursuer captures <= 20% of the episodes "
-            f"and spends on average more than half the episode ({half:g} s) in its corridor",
-            {
-                "Laplace captured": format_rate(lap["captured"], n),
-                "Laplace time in corridor (s)": format_mean_ci(lap["corridor_time"], digits=1),
-                "Laplace x-reversals in corridor": format_mean_ci(lap["reversals"], digits=1),
-                "Laplace capture time (s)": format_mean_ci(lap["capture_time"], digits=1),
-            },
-            primary=primary,
-            variant={"target": target},
-        )
-        a2.holds = lap["captured"] / n <= 0.2 and lap["corridor_time"][0] > half
-        if not a2.holds:
-            a2.measured["verdict note"] = (
-                "the Laplace pursuer does not freeze"
-                if lap["captured"] / n > 0.2
-                else "the Laplace pursuer captures rarely but leaves its corridor"
-            )
-        wav, dif = table[("Wave", target)], table[("Diffusion", target)]
-        vs_dif = paired_contrast(wav["censored"], dif["censored"], alternative="less")
-        vs_lap = paired_contrast(wav["censored"], lap["censored"], alternative="less")
-        a3 = Claim(
-            "A",
-            "12-13",
-            "Oscillating target: the diffusion pursuer lags, the wave pursuer follows.",
-            f"against the {target} target the wave pursuer captures >= 80% of the episodes and "
-            f"captures sooner than the diffusion pursuer (capture time, uncaptured = {horizon:g} s; "
-            "one-sided Wilcoxon signed-rank on the paired seeds, p < 0.05)",
-            {
-                "Wave captured": format_rate(wav["captured"], n),
-                "Diffusion captured": format_rate(dif["captured"], n),
-                "Wave capture time (s)": format_mean_ci(wav["capture_time"], digits=1),
-                "Diffusion capture time (s)": format_mean_ci(dif["capture_time"], digits=1),
-                "wave - diffusion capture time (s)": format_contrast(vs_dif, digits=1),
-                "p (wave sooner than diffusion)": vs_dif.p,
-                "wave - Laplace capture time (s)": format_contrast(vs_lap, digits=1),
-            },
-            primary=primary,
-            variant={"target": target},
-            contrast=_contrast_dict(
-                vs_lap, "capture time (s), uncaptured = horizon", "Wave", "Laplace"
-            ),
-        )
-        a3.holds = bool(wav["captured"] / n >= 0.8 and vs_dif.p < 0.05)
-        a2s.append(a2)
-        a3s.append(a3)
-    claims = [a1, *a2s, *a3s]
-    detail = {
-        f"{p} / {t}": {
-            "captured": format_rate(v["captured"], n),
-            "capture time (s)": format_mean_ci(v["capture_time"], digits=1),
-            "time in corridor (s)": format_mean_ci(v["corridor_time"], digits=1),
-            "x-reversals in corridor": format_mean_ci(v["reversals"], digits=1),
-        }
-        for (p, t), v in table.items()
-    }
-    return claims, detail, res
+from ..episodes import kw, play_all
+from .common import (
+    LOCKED,
+    SAFE,
+    WALLS,
+    WAVE_REGIMES,
+    Claim,
+    Context,
+    _contrast_dict,
+    _play_grouped,
+    a_run,
+    b_run,
+)
 
 
 def episode_metrics(ep: Episode) -> dict:
