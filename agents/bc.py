@@ -245,7 +245,7 @@ def clone(
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += float(loss) * len(idx)
+            total += float(loss.detach()) * len(idx)
         last = total / len(order)
     test_loss, agreement = heldout()
     return {

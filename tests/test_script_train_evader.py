@@ -9,6 +9,7 @@ import csv
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -404,3 +405,196 @@ def test_help_lists_every_argument_with_its_help(capsys):
         assert flag in text
     assert "--progress-bar, --no-progress-bar show SB3's progress bar (tqdm + rich)" in text
     assert "hidden layers of the policy and value (or Q) networks (default: [64, 64])" in text
+
+
+# --- normalisation, memory, warm start, learning curves (issue 18 items 3, 7) ------------------
+
+
+def replay_matches_training(run: Path, n_stack: int, steps: int = 40) -> agents.LearnedPolicy:
+    """LearnedPolicy's actions equal the model's on the envs wrapped as in training."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
+
+    from agents.learned import load_model
+
+    pol = agents.LearnedPolicy.load(run / "model.zip")
+    model, algo = load_model(run / "model.zip")
+    venv = DummyVecEnv([agents.training.make_env("PursuitEnv/Evade-v0", json.loads(OPEN))])
+    norm = None
+    if pol.normalizer is not None:
+        venv = norm = VecNormalize.load(str(run / "vecnormalize.pkl"), venv)
+        norm.training, norm.norm_reward = False, False
+    if n_stack > 1:
+        venv = VecFrameStack(venv, n_stack)
+    venv.seed(7)
+    obs, state, start = venv.reset(), None, np.array([True])
+    raw = norm.get_original_obs() if norm is not None else obs
+    for _ in range(steps):
+        if algo == "recurrent_ppo":
+            want, state = model.predict(obs, state=state, episode_start=start, deterministic=True)
+        else:
+            want, _ = model.predict(obs, deterministic=True)
+        got = pol.predict(raw[0])
+        np.testing.assert_allclose(got, np.clip(want[0], -1, 1), rtol=1e-5, atol=1e-6)
+        obs, _, done, _ = venv.step(want)
+        raw = norm.get_original_obs() if norm is not None else obs
+        start = done
+        if done[0]:
+            pol.reset_memory()
+    venv.close()
+    return pol
+
+
+def test_normalize_and_frame_stack_save_statistics_curves_and_replay(tmp_path):
+    argv = [
+        "--env-kwargs", OPEN, "--normalize", "--frame-stack", "3", "--n-envs", "2",
+        "--total-timesteps", "1024", "--n-steps", "128", "--batch-size", "64",
+        "--eval-freq", "512", "--n-eval-episodes", "3", "--checkpoint-freq", "512",
+        "--out-dir", str(tmp_path), "--run-name", "n", "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv) == 0
+    run = tmp_path / "n"
+    cfg = strict_json(run / "model.json")
+    assert cfg["vecnormalize"] == "vecnormalize.pkl" and (run / "vecnormalize.pkl").is_file()
+    assert cfg["frame_stack"] == 3 and cfg["observation_shape"] == [24] and cfg["bc"] is None
+    for zip_path, pkl in (
+        (run / "checkpoints" / "ppo_512_steps.zip", "ppo_512_steps_vecnormalize.pkl"),
+        (run / "eval" / "best_model.zip", "best_model_vecnormalize.pkl"),
+    ):
+        assert strict_json(zip_path.with_suffix(".json"))["vecnormalize"] == pkl
+        assert (zip_path.parent / pkl).is_file()
+        assert agents.LearnedPolicy(zip_path).normalizer is not None
+    with open(run / "curve.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["timesteps"]) for r in rows] == [512, 1024]
+    assert all(int(r["episodes"]) == 3 for r in rows)
+    assert all(float(r["capture_ci_low"]) <= float(r["capture_rate"]) for r in rows)
+    assert (run / "curve.png").read_bytes()[:4] == b"\x89PNG"
+    assert (run / "curve.pdf").read_bytes()[:4] == b"%PDF"
+    pol = replay_matches_training(run, 3)
+    assert pol.frame_stack == 3 and pol.observation_shape == (24,)
+    env = pursuit_evasion_v0.parallel_env(map="open", max_cycles=50)
+    ep = run_episode(env, {"pursuer_0": agents.WavePursuer(), "evader_0": pol}, seed=1)
+    assert len(ep.times) >= 2
+    (run / "vecnormalize.pkl").unlink()
+    with pytest.raises(FileNotFoundError, match="trained with VecNormalize"):
+        agents.LearnedPolicy(run / "model.zip")
+
+
+def test_recurrent_ppo_trains_and_replays_its_lstm_state(tmp_path):
+    pytest.importorskip("sb3_contrib")
+    argv = [
+        "--env-kwargs", OPEN, "--algo", "recurrent_ppo", "--lstm-hidden-size", "16",
+        "--net-arch", "16", "--n-envs", "2", "--total-timesteps", "256", "--n-steps", "64",
+        "--batch-size", "64", "--eval-freq", "128", "--n-eval-episodes", "2",
+        "--checkpoint-freq", "0", "--out-dir", str(tmp_path), "--run-name", "r",
+        "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv) == 0
+    cfg = strict_json(tmp_path / "r" / "model.json")
+    assert cfg["algo"] == "recurrent_ppo" and cfg["vecnormalize"] is None
+    pol = replay_matches_training(tmp_path / "r", 1, steps=60)  # across an episode's end
+    assert pol.algo == "recurrent_ppo" and pol._lstm_state is not None
+    pol.reset_memory()
+    assert pol._lstm_state is None and pol._episode_start
+    env = pursuit_evasion_v0.parallel_env(map="open", max_cycles=50)
+    for det in (True, False):
+        p = agents.LearnedPolicy(tmp_path / "r" / "model.zip", deterministic=det)
+        ep = run_episode(env, {"pursuer_0": agents.WavePursuer(), "evader_0": p}, seed=2)
+        assert len(ep.times) >= 2
+
+
+def test_recurrent_ppo_without_sb3_contrib_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # import sb3_contrib fails
+    argv = ["--algo", "recurrent_ppo", "--out-dir", str(tmp_path / "o"), "--no-progress-bar"]
+    assert train(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "--algo recurrent_ppo needs the sb3-contrib package, which is not installed" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_bc_warm_start_clones_the_script_and_records_it(tmp_path, capsys):
+    argv = [
+        "--env-id", "PursuitEnv/Pursue-v0", "--env-kwargs", OPEN, "--bc-from", "WavePursuer",
+        "--bc-steps", "500", "--bc-epochs", "20", "--n-envs", "1", "--total-timesteps", "128",
+        "--n-steps", "64", "--batch-size", "64", "--eval-freq", "0", "--checkpoint-freq", "0",
+        "--out-dir", str(tmp_path), "--run-name", "b", "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv) == 0
+    bc = strict_json(tmp_path / "b" / "model.json")["bc"]
+    assert bc["from"] == "WavePursuer" and bc["steps"] == 500 and bc["epochs"] == 20
+    assert bc["heldout_steps"] == 50 and bc["train_steps"] == 450 and bc["episodes"] == 10
+    assert 0 <= bc["final_loss"] < 0.1 and bc["agreement"] > max(0.9, bc["agreement_before"])
+    assert "held-out agreement (mean cosine)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--frame-stack", "0"], "--frame-stack must be an integer >= 1, got 0"),
+        (["--bc-from", "WavePursuer", "--bc-steps", "1"], "--bc-steps must be an integer >= 2"),
+        (["--bc-from", "WavePursuer"], "--bc-from: WavePursuer plays the pursuer team"),
+        (["--bc-from", "Nope"], "--bc-from: unknown policy 'Nope'"),
+        (["--bc-from", "HarmonicEvader:bogus=1"], "--bc-from: "),
+        (["--bc-from", "HarmonicEvader", "--algo", "recurrent_ppo"], "--bc-from clones into"),
+        (["--lstm-hidden-size", "0"], "--lstm-hidden-size must be an integer >= 1, got 0"),
+    ],
+)
+def test_bad_new_args_exit_2_with_one_line(tmp_path, capsys, argv, message):
+    out = tmp_path / "runs"
+    small = ["--total-timesteps", "64", "--n-steps", "32", "--n-envs", "1", "--eval-freq", "0"]
+    small += ["--env-kwargs", OPEN, "--out-dir", str(out), "--no-progress-bar"]
+    assert train([*small, *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_help_documents_the_new_options(capsys):
+    assert train(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for flag in ("--normalize", "--frame-stack", "--bc-from", "--bc-steps", "--bc-epochs"):
+        assert flag in text
+    assert "recurrent_ppo (sb3-contrib's RecurrentPPO, MlpLstmPolicy; needs sb3-contrib)" in text
+
+
+# --- the README's batched PPO snippet ----------------------------------------------------------
+
+#: The snippet between these markers in README.md is run as it is written.
+SNIPPET = re.compile(
+    r"<!-- batched-ppo-snippet -->\s*```python\n(.*?)\n```\s*<!-- /batched-ppo-snippet -->", re.S
+)
+
+
+def run_batched_ppo_snippet(code: str, monkeypatch) -> list:
+    """Run ``code`` with every ``PPO.learn`` cut to one rollout; the models it trained."""
+    from stable_baselines3 import PPO
+
+    trained, learn = [], PPO.learn
+
+    def one_rollout(self, total_timesteps, *args, **kwargs):
+        trained.append(self)
+        return learn(self, min(total_timesteps, self.n_steps * self.n_envs), *args, **kwargs)
+
+    monkeypatch.setattr(PPO, "learn", one_rollout)
+    exec(compile(code, "README.md (batched-ppo-snippet)", "exec"), {"__name__": "__snippet__"})
+    return trained
+
+
+def test_readme_batched_ppo_snippet_runs_and_is_set_up_to_learn(tmp_path, monkeypatch):
+    """Issue 18: the snippet monitors its episodes and updates every few thousand steps
+    (64 copies x SB3's default n_steps of 2048 gave one update per 131k steps)."""
+    from stable_baselines3.common.vec_env import VecMonitor, is_vecenv_wrapped
+
+    match = SNIPPET.search((ROOT / "README.md").read_text())
+    if match is None:
+        pytest.skip(
+            "README.md has no <!-- batched-ppo-snippet --> ... <!-- /batched-ppo-snippet --> "
+            "markers around the batched PPO snippet yet"
+        )
+    monkeypatch.chdir(tmp_path)  # where the snippet saves its model
+    (model,) = run_batched_ppo_snippet(match.group(1), monkeypatch)
+    rollout = model.n_steps * model.n_envs
+    assert is_vecenv_wrapped(model.get_env(), VecMonitor), "the snippet logs no episodes"
+    assert rollout <= 8192 and rollout % model.batch_size == 0, (model.n_steps, model.n_envs)
+    assert model.num_timesteps >= rollout and model._n_updates >= 1
