@@ -133,3 +133,93 @@ def test_env_workers_ignore_ctrl_c_and_the_parent_keeps_it():
     before = signal.getsignal(signal.SIGINT)
     make_env("PursuitEnv/Evade-v0", OPEN)()  # in this process (a DummyVecEnv): untouched
     assert signal.getsignal(signal.SIGINT) is before
+
+
+# --- normalisation, memory, the algorithms, the curves (issue 18) ------------------------------
+
+
+def test_wrap_venv_normalises_then_stacks_and_save_model_writes_the_statistics(tmp_path):
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    from agents.model_config import normalization_path
+    from agents.training import make_model, wrap_venv
+
+    venv = wrap_venv(make_venv("PursuitEnv/Evade-v0", OPEN, 1, 0), normalize=True, frame_stack=2)
+    assert isinstance(venv, VecFrameStack) and isinstance(venv.venv, VecNormalize)
+    assert venv.venv.training and venv.venv.norm_reward and venv.reset().shape == (1, 48)
+    ev = wrap_venv(make_venv("PursuitEnv/Evade-v0", OPEN, 1, 0), normalize=True, training=False)
+    assert not ev.training and not ev.norm_reward
+    model = make_model("ppo", venv, net_arch=[8], hyper={"n_steps": 16, "batch_size": 16})
+    assert model.n_steps == 16 and model.get_vec_normalize_env() is venv.venv
+    save_model(model, tmp_path / "model.zip")
+    save_model(model, tmp_path / "ppo_16_steps.zip")
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["model.zip", "ppo_16_steps.zip", "ppo_16_steps_vecnormalize.pkl", "vecnormalize.pkl"]  # fmt: skip
+    assert normalization_path(tmp_path / "eval" / "best_model.zip").name == "best_model_vecnormalize.pkl"  # fmt: skip
+    stats = TimeBudget(None)
+    RunRecord({"algo": "ppo"}, stats, None).write(tmp_path / "model.zip", model, "final")
+    assert read_config(tmp_path / "model.zip")["vecnormalize"] == "vecnormalize.pkl"
+    venv.close()
+    ev.close()
+
+
+def test_make_model_takes_each_algorithms_hyperparameters():
+    from agents.training import make_model
+
+    venv = make_venv("PursuitEnv/Evade-v0", OPEN, 1, 0)
+    hyper = {"learning_rate": 1e-3, "batch_size": 32, "n_steps": 32, "buffer_size": 500}
+    sac = make_model("sac", venv, net_arch=[8], hyper=hyper)
+    assert sac.buffer_size == 500 and sac.batch_size == 32
+    pytest.importorskip("sb3_contrib")
+    rec = make_model("recurrent_ppo", venv, net_arch=[8], hyper=hyper, lstm_hidden_size=12)
+    assert type(rec).__name__ == "RecurrentPPO" and rec.policy.lstm_actor.hidden_size == 12
+    with pytest.raises(ValueError, match="algo must be one of"):
+        make_model("dqn", venv, net_arch=[8], hyper={})
+    venv.close()
+
+
+def test_json_kwargs_and_check_run_dir_name_the_flag(tmp_path):
+    from agents.training import check_run_dir, json_kwargs
+
+    kw = json_kwargs('{"map": "open"}', "pursuer_0", '{"evader_0": "RandomEvader"}', '{"a": 1}')
+    assert kw == {
+        "map": "open",
+        "learner": "pursuer_0",
+        "opponents": {"evader_0": "RandomEvader"},
+        "opponent_kwargs": {"a": 1},
+    }
+    assert json_kwargs("{}", None, "RandomEvader", "{}") == {"opponents": "RandomEvader"}
+    with pytest.raises(ValueError, match="--env-kwargs is not valid JSON"):
+        json_kwargs("{map", None, None, "{}")
+    with pytest.raises(ValueError, match="--opponent-kwargs must be a JSON object"):
+        json_kwargs("{}", None, None, "[1]")
+    (tmp_path / "f").write_text("")
+    check_run_dir(tmp_path / "new" / "run")  # can be made; nothing is made
+    assert not (tmp_path / "new").exists()
+    with pytest.raises(ValueError, match="is a file, not a folder"):
+        check_run_dir(tmp_path / "f" / "run")
+
+
+def test_curve_rows_intervals_csv_and_the_figure_of_several_runs(tmp_path):
+    pytest.importorskip("matplotlib")
+    from agents.curves import COLUMNS, Curve, curve_row, plot_curves, read_curve
+
+    row = curve_row(1000, [True, False, False, True], [3.0, 5.0, 5.0, 1.0])
+    assert row["capture_rate"] == 0.5 and row["mean_survival_s"] == 3.5
+    assert 0.1 < row["capture_ci_low"] < 0.5 < row["capture_ci_high"] < 0.9  # Wilson
+    assert 1.0 <= row["survival_ci_low"] < 3.5 < row["survival_ci_high"] <= 5.0
+    with pytest.raises(ValueError, match="capture flags"):
+        curve_row(0, [True], [])
+    for name, caught in (("a", [True, True]), ("b", [False, False])):
+        curve = Curve(tmp_path / name / "curve.csv", dt=0.1)
+        for steps in (100, 200):
+            curve.add(steps, [(c, 40) for c in caught])
+        paths = curve.plot(title=name)
+        assert [p.name for p in paths] == ["curve.png", "curve.pdf"]
+    rows = read_curve(tmp_path / "a")
+    assert list(rows[0]) == COLUMNS and [r["timesteps"] for r in rows] == [100, 200]
+    assert rows[0]["mean_survival_s"] == pytest.approx(4.0) and rows[0]["captures"] == 2
+    out = plot_curves([tmp_path / "a", tmp_path / "b" / "curve.csv"], tmp_path / "both.png")
+    assert [p.name for p in out] == ["both.png", "both.pdf"]
+    assert out[0].read_bytes()[:4] == b"\x89PNG" and out[1].read_bytes()[:4] == b"%PDF"
+    assert Curve(tmp_path / "c.csv", 0.1).plot() == []  # no evaluation, no figure
