@@ -106,10 +106,16 @@ class Policy(ABC):
 
         ``None`` (here) means the policy has no batched form; an env of copies then runs
         one policy object per copy, each bound to its copy's ``view()``, with the same
-        results. A policy that can decide for all copies in one go (the time-stepped field
-        pursuers, :meth:`agents.pursuers.FieldPursuer.batch_player`) returns a
-        :class:`CopyPlayer` built from its parameters; ``threads`` may speed it up and
-        never changes its results.
+        results (and says so in one log line). A policy that can decide for all copies in
+        one go returns a :class:`CopyPlayer` built from its parameters: the field pursuers
+        (:meth:`agents.pursuers.FieldPursuer.batch_player`: the wave and diffusion fields
+        of all copies in one kernel call, the harmonic one re-solved per copy), the
+        potential evaders (:meth:`agents.evaders.HarmonicEvader.batch_player`,
+        :meth:`agents.evaders.RandomEvader.batch_player`) and the passive targets
+        (:meth:`agents.targets.PassiveTarget.batch_player`). A player must give copy
+        ``e`` exactly the actions a policy bound to copy ``e`` alone would, drawing from
+        the generator ``reset_copy`` hands it; ``threads`` may speed it up and never
+        changes its results.
         """
         return None
 

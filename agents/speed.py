@@ -3,8 +3,11 @@
 ``scripts/bench_speed.py`` runs them in one process, so load on the machine hits every
 side, and prints the ratios; this module holds the measurements: env steps per second
 (ours and PettingZoo :data:`PEERS`, found by :func:`peers`), the batched env against a
-single one, SB3 PPO frames per second, the harmonic and wave field steps against the
-naive way, and numba's cost at import and first step (:func:`numba_cost`).
+single one, the opponents' batch hooks against one policy object per copy
+(:func:`opponent_batch_speedup`), SB3 PPO frames per second (:func:`ppo_fps`, on any vec
+env; :func:`single_env` builds the ``SubprocVecEnv`` side for any pairing), the harmonic
+and wave field steps against the naive way, and numba's cost at import and first step
+(:func:`numba_cost`).
 """
 
 from __future__ import annotations

@@ -10,9 +10,13 @@ Sections (each measured in this one run, so load on the machine hits both sides)
    PettingZoo 1.28), each labelled with its installed version. Peers need
    ``pip install -e '.[bench]'``; one that is missing or whose API changed gets one line.
 2. The batched env: ``BatchedPursuitEnv`` (learner evader_0 against WavePursuer) at
-   B = 1, 8, 64 against one ``SingleAgentEnv``, in env steps per second.
+   B = 1, 8, 64 against one ``SingleAgentEnv``, in env steps per second; then the
+   opponents' batch hooks against the same policies played one object per copy
+   (``batch_opponents=False``), 32 copies, the learner closing in on its opponent.
 3. Training: stable-baselines3 PPO frames per second on the batched env against
-   ``SubprocVecEnv`` over the same number of ``SingleAgentEnv`` processes.
+   ``SubprocVecEnv`` over the same number of ``SingleAgentEnv`` processes, for four
+   pairings: the evader learning against WavePursuer and the pursuer learning against
+   HarmonicEvader, each with ``observe_field`` off and on.
 4. Fields: the harmonic step (cached sparse Green's paths) against the naive way
    (assemble the matrix with the target rows, ``spsolve``), one Green's entry by sparse
    path against a dense column solve, and the substep kernel.
@@ -26,6 +30,7 @@ Run:  python scripts/bench_speed.py [--quick] [--no-train]
 
 from __future__ import annotations
 
+import functools
 import os
 import resource
 import statistics
@@ -40,6 +45,7 @@ from agents.speed import (
     bench_wave_step,
     numba_cost,
     one_line,
+    opponent_batch_speedup,
     ours_steps_per_second,
     peer_steps_per_second,
     peers,
@@ -131,6 +137,27 @@ def main(argv: list[str] | None = None) -> int:
          f"{1e6 / single:.0f} us for a whole SingleAgentEnv step: a batch cannot exceed "
          f"{1e6 / single / per_copy:.1f}x per thread.")  # fmt: skip
 
+    B = 8 if q else 32
+    hooks = (
+        (("HarmonicEvader", "pursuer_0"),)
+        if q
+        else (
+            ("HarmonicEvader", "pursuer_0"),
+            ("HarmonicEvader:walls=absorbing", "pursuer_0"),
+            ("RandomEvader", "pursuer_0"),
+            ("HarmonicPursuer", "evader_0"),
+            ("SinusoidalTarget", "pursuer_0"),
+            ("WavePursuer", "evader_0"),
+        )
+    )
+    emit(f"\nOpponents' batch hooks, B={B}, 1 thread, the learner closing in on its opponent "
+         "(env steps/s of all copies; the same episodes both ways, bit for bit):\n")  # fmt: skip
+    emit("| opponent (learner) | one object per copy | batch hook | hook / per copy |")
+    emit("|---|---|---|---|")
+    for opp, learner in hooks:
+        per, hook = opponent_batch_speedup(opp, B, steps * (2 if q else 4), learner=learner)
+        emit(f"| {opp} ({learner}) | {per:,.0f} | {hook:,.0f} | {hook / per:.2f}x |")
+
     if not args.no_train:
         from stable_baselines3.common.vec_env import SubprocVecEnv
 
@@ -138,17 +165,21 @@ def main(argv: list[str] | None = None) -> int:
 
         B = 4 if q else 8
         ts, n_steps = (512, 64) if q else (16384, 256)
-        emit(f"\n## 3. Training: SB3 PPO, {B} envs, {ts:,} steps\n")
-        emit("| vec env | frames/s | ratio |")
-        emit("|---|---|---|")
-        sub = SubprocVecEnv([single_env for _ in range(B)])
-        sub_fps = ppo_fps(sub, ts, n_steps)
-        sub.close()
-        bat_fps = ppo_fps(
-            BatchedPursuitEnv(B, learner="evader_0", opponents="WavePursuer"), ts, n_steps
-        )
-        emit(f"| SubprocVecEnv x {B} SingleAgentEnv | {sub_fps:,.0f} | 1.0x |")
-        emit(f"| BatchedPursuitEnv B={B} | {bat_fps:,.0f} | {bat_fps / sub_fps:.1f}x |")
+        emit(f"\n## 3. Training: SB3 PPO, {B} envs, {ts:,} steps per run\n")
+        emit("| learner vs opponent | observe_field | SubprocVecEnv x SingleAgentEnv frames/s | "
+             "BatchedPursuitEnv frames/s | batched / subproc |")  # fmt: skip
+        emit("|---|---|---|---|---|")
+        pairings = (("evader_0", "WavePursuer"), ("pursuer_0", "HarmonicEvader"))
+        for learner, opp in pairings:
+            for field in (False, True):
+                make = functools.partial(single_env, learner, opp, field)
+                sub = SubprocVecEnv([make for _ in range(B)])
+                sub_fps = ppo_fps(sub, ts, n_steps)
+                sub.close()
+                bat = BatchedPursuitEnv(B, learner=learner, opponents=opp, observe_field=field)
+                bat_fps = ppo_fps(bat, ts, n_steps)
+                emit(f"| {learner} vs {opp} | {'on' if field else 'off'} | {sub_fps:,.0f} | "
+                     f"{bat_fps:,.0f} | {bat_fps / sub_fps:.1f}x |")  # fmt: skip
 
     emit("\n## 4. Fields\n")
     emit(
