@@ -1,4 +1,4 @@
-"""A policy trained with stable-baselines3 (PPO or SAC), behind the package's policy interface.
+"""A policy trained with stable-baselines3 (PPO, SAC or sb3-contrib's RecurrentPPO), behind the package's policy interface.
 
 ``LearnedPolicy(path="models/evader_ppo.zip")`` (or ``LearnedPolicy.load(path)``, or
 ``agents.make_policy("LearnedPolicy", path=...)``, or the benchmark spec
@@ -13,6 +13,12 @@ The algorithm comes from the JSON written next to the model by
 its writer and this reader are :mod:`agents.model_config`); without one,
 PPO and then SAC are tried. stable-baselines3 (and so torch) is imported only when a model
 is loaded, so ``import agents`` stays light.
+
+**It acts as in training.** The JSON also says what else the model needs: the
+``VecNormalize`` statistics saved beside it (``"vecnormalize"``; applied frozen to every
+observation), the frame stack (``"frame_stack"``; the episode's last observations, zeros
+before its start) and, for ``recurrent_ppo``, the LSTM state with ``episode_start``.
+Memory is per episode: ``reset`` (or :meth:`LearnedPolicy.reset_memory`) clears it.
 
 **The observation layout is checked at every reset.** Two envs can give observations of
 the same shape whose entries mean other things: the 8-ray 1v1 model's 24 entries are also

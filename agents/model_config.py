@@ -1,21 +1,30 @@
 """The JSON beside a trained model (``model.zip`` -> ``model.json``): its format, writer and reader.
 
 ``scripts/train_evader.py`` writes one beside the final model, every checkpoint and the
-best model of the evaluations (:func:`write_config`); :class:`agents.LearnedPolicy` reads
-it (:func:`read_config`) for the algorithm, the team it was trained as and the
-observation layout it must be played in (:func:`recorded_layout`). It is one JSON object,
+best model of the evaluations (:class:`RunRecord`, over :func:`write_config`; the model
+itself and its ``VecNormalize`` statistics by :func:`save_model`);
+:class:`agents.LearnedPolicy` reads it (:func:`read_config`) for the algorithm, the team
+it was trained as, the observation layout it must be played in
+(:func:`recorded_layout`) and what it needs to act as in training (normalisation
+statistics, frame stack). It is one JSON object,
 standard JSON (:func:`pursuit_env.jsonio.write_json`: a non-finite number is ``null``
 with a ``"<key>_reason"`` beside it):
 
 =====================  ===============================================================
-``algo``               ``"ppo"`` or ``"sac"``
+``algo``               ``"ppo"``, ``"sac"`` or ``"recurrent_ppo"`` (sb3-contrib)
 ``env_id``             the Gymnasium id trained on, e.g. ``"PursuitEnv/Evade-v0"``
 ``learner``            the agent id trained as, e.g. ``"evader_0"``
 ``opponents``          agent id -> the opponent policy's repr
 ``gym_kwargs``         the keywords given to ``gymnasium.make``
 ``env_config``         the env's resolved configuration (the map by its name); its
                        :data:`LAYOUT_KEYS` fix what each observation entry means
-``observation_shape``  the learner's observation shape, e.g. ``[24]``
+``observation_shape``  the learner's observation shape, e.g. ``[24]`` (one frame)
+``frame_stack``        observations stacked per model input (``VecFrameStack``; 1: none)
+``vecnormalize``       the file of the ``VecNormalize`` statistics beside the model
+                       (:func:`normalization_path`), or null: not normalised
+``bc``                 the behaviour-cloning warm start (:func:`agents.bc.warm_start`:
+                       ``from``, ``steps``, ``epochs``, ``final_loss``, ``agreement``,
+                       ...), or null
 ``args``               the training script's arguments
 ``command``            the command line that trained it
 ``saved``              ``as`` (``"final"``, ``"checkpoint"`` or ``"best_model"``),
@@ -28,9 +37,11 @@ with a ``"<key>_reason"`` beside it):
 ``versions``           python, stable_baselines3, torch, gymnasium, numpy, pursuit_env
 =====================  ===============================================================
 
-What the reader needs is ``algo``, ``learner``, ``env_config`` and
-``observation_shape``; a model without the JSON (or with keys missing) is still played,
-checked by shape alone.
+What the reader needs is ``algo``, ``learner``, ``env_config``, ``observation_shape``,
+``frame_stack`` and ``vecnormalize``; a model without the JSON (or with keys missing) is
+still played, checked by shape alone (and as unstacked, unnormalised). This module also
+holds what the JSON's writer uses: :func:`capture_rule` (what ``captures`` counts) and
+:func:`describe_env` (what a run records about its env).
 """
 
 from __future__ import annotations
@@ -73,8 +84,14 @@ __all__ = [
 #: which cancels out of the time entry.
 LAYOUT_KEYS = ("n_pursuers", "n_evaders", "n_rays", "ray_range", "observe_field", "max_cycles")
 
-#: Why a non-finite value became null, by key (the training script's arguments).
-REASONS = {"time_budget_s": "no time budget (inf)"}
+#: Why a non-finite value became null, by key (the training script's arguments, the
+#: behaviour cloning's agreement).
+_NO_DIRECTION = "every held-out scripted action is zero: a cosine needs a direction"
+REASONS = {
+    "time_budget_s": "no time budget (inf)",
+    "agreement": _NO_DIRECTION,
+    "agreement_before": _NO_DIRECTION,
+}
 
 
 def config_path(model_path: str | Path) -> Path:
