@@ -75,15 +75,14 @@ from pursuit_env.registration import GYM_IDS  # importing pursuit_env registers 
 #: Exit status of a bad argument (as argparse's) and of a run stopped by Ctrl-C (128 + SIGINT).
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
-#: The arguments that are SB3 hyperparameters (:func:`agents.training.make_model` keeps
-#: those of the algorithm).
+#: The arguments that are SB3 hyperparameters (make_model keeps the algorithm's).
 HYPERPARAMETERS = ("learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "gae_lambda")
 HYPERPARAMETERS += ("clip_range", "ent_coef", "buffer_size", "learning_starts")
 #: The smallest value of each integer argument (of those with a lower bound only).
 AT_LEAST = dict.fromkeys(("total_timesteps", "n_envs", "batch_size", "n_steps", "n_epochs"), 1)
 AT_LEAST |= dict.fromkeys(("buffer_size", "n_eval_episodes", "torch_threads", "frame_stack"), 1)
-AT_LEAST |= {"lstm_hidden_size": 1, "bc_steps": 2, "bc_epochs": 1}
-AT_LEAST |= dict.fromkeys(("learning_starts", "eval_freq", "checkpoint_freq"), 0)
+AT_LEAST |= {"lstm_hidden_size": 1, "bc_steps": 2, "bc_epochs": 1, "learning_starts": 0}
+AT_LEAST |= {"eval_freq": 0, "checkpoint_freq": 0}
 #: The largest seed: SB3 seeds numpy's legacy generator, which takes 32 bits.
 MAX_SEED = 2**32 - 1
 
@@ -234,6 +233,8 @@ def check_args(args: Args) -> None:
         raise UsageError(f"--algo {e}") from None
     if args.bc_from is not None and args.algo not in ("ppo", "sac"):
         raise UsageError(f"--bc-from clones into a ppo or sac policy, not --algo {args.algo}")
+    if args.algo == "sac" and args.normalize and args.frame_stack > 1:  # SB3 would fail later
+        raise UsageError("--normalize with --frame-stack > 1 needs a ppo: SAC stores raw frames")
     if not 0 <= args.seed <= MAX_SEED:
         raise UsageError(f"{flag('seed')} must be an integer in [0, {MAX_SEED}], got {args.seed}")
     eval_seed = args.seed + args.eval_seed_offset
@@ -423,7 +424,6 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
         eval_seed=args.seed + args.eval_seed_offset, curve=curve,
     )  # fmt: skip
 
-    # --- the algorithm (and the warm start) ---------------------------------------------------
     hyper = {k: getattr(args, k) for k in HYPERPARAMETERS}
     model = make_model(
         args.algo, venv, net_arch=list(args.net_arch), hyper=hyper,

@@ -538,6 +538,7 @@ def test_bc_warm_start_clones_the_script_and_records_it(tmp_path, capsys):
         (["--bc-from", "HarmonicEvader:bogus=1"], "--bc-from: "),
         (["--bc-from", "HarmonicEvader", "--algo", "recurrent_ppo"], "--bc-from clones into"),
         (["--lstm-hidden-size", "0"], "--lstm-hidden-size must be an integer >= 1, got 0"),
+        (["--algo", "sac", "--normalize", "--frame-stack", "2"], "SAC stores raw frames"),
     ],
 )
 def test_bad_new_args_exit_2_with_one_line(tmp_path, capsys, argv, message):
