@@ -3,7 +3,11 @@
 A fork of a process that has used torch's OpenMP threads (after building a
 ``LearnedPolicy``, say) hangs in its first large torch operation, so the workers of the
 benchmark and of the paper's reproduction start with the ``forkserver`` method, or
-``spawn`` where there is none. A worker unpickles the function it runs by its module
+``spawn`` where there is none (:func:`safe_start_method`); so do the training's
+``SubprocVecEnv`` workers (:func:`agents.training.make_venv`). Issue 18 met the hang with
+a ``[128, 128]`` PPO in a 2-process benchmark;
+``tests/agents/test_learned.py::test_a_pool_of_learned_policies_after_torch_threads_started_does_not_hang``
+replays it (it hangs with ``fork``). A worker unpickles the function it runs by its module
 name, so that function lives in an importable module of the package, not in a script.
 """
 
@@ -13,7 +17,12 @@ import multiprocessing
 import signal
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["fresh_worker_pool", "stop_workers"]
+__all__ = ["fresh_worker_pool", "safe_start_method", "stop_workers"]
+
+
+def safe_start_method() -> str:
+    """``"forkserver"`` where the platform has it, else ``"spawn"``: never ``"fork"``."""
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
 def fresh_worker_pool(processes: int, *, ignore_interrupts: bool = False) -> ProcessPoolExecutor:
@@ -27,8 +36,7 @@ def fresh_worker_pool(processes: int, *, ignore_interrupts: bool = False) -> Pro
         The workers ignore SIGINT: Ctrl-C is then the parent's to handle, which stops
         them itself (:func:`stop_workers`).
     """
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    ctx = multiprocessing.get_context(safe_start_method())
     if not ignore_interrupts:
         return ProcessPoolExecutor(processes, mp_context=ctx)
     return ProcessPoolExecutor(

@@ -50,6 +50,7 @@ from pursuit_env.registration import GYM_IDS
 
 from .learned import algo_class
 from .model_config import RunRecord, capture_rule, describe_env, json_type_name, save_model
+from .pool import safe_start_method
 
 __all__ = [
     "Checkpoints",
@@ -249,7 +250,8 @@ def make_venv(
     kwargs : dict
         Its keywords (env configuration, ``learner``, ``opponents``, ...).
     n_envs : int
-        How many envs: subprocesses when > 1 (``SubprocVecEnv``), else a ``DummyVecEnv``;
+        How many envs: subprocesses when > 1 (``SubprocVecEnv``, started by forkserver or
+        spawn, never fork: :func:`agents.pool.safe_start_method`), else a ``DummyVecEnv``;
         the env of copy ``i`` draws its random actions from ``seed + i``.
     batched : bool
         Instead, ``n_envs`` copies in one :class:`agents.envs.BatchedPursuitEnv` (the same
@@ -265,7 +267,9 @@ def make_venv(
 
         return VecMonitor(BatchedPursuitEnv(n_envs, **{**GYM_IDS[env_id], **kwargs}))
     fns = [make_env(env_id, kwargs, seed + i) for i in range(n_envs)]
-    return VecMonitor(SubprocVecEnv(fns) if n_envs > 1 else DummyVecEnv(fns))
+    if n_envs == 1:
+        return VecMonitor(DummyVecEnv(fns))
+    return VecMonitor(SubprocVecEnv(fns, start_method=safe_start_method()))  # never fork
 
 
 def close_quietly(venv: VecEnv) -> None:

@@ -223,3 +223,13 @@ def test_curve_rows_intervals_csv_and_the_figure_of_several_runs(tmp_path):
     assert [p.name for p in out] == ["both.png", "both.pdf"]
     assert out[0].read_bytes()[:4] == b"\x89PNG" and out[1].read_bytes()[:4] == b"%PDF"
     assert Curve(tmp_path / "c.csv", 0.1).plot() == []  # no evaluation, no figure
+
+
+def test_subprocess_envs_never_fork():
+    """Workers of a parent running torch threads must not be forks (issue 18 item 8)."""
+    venv = make_venv("PursuitEnv/Evade-v0", OPEN, 2, 0)
+    try:
+        kinds = {type(p).__name__ for p in venv.venv.processes}
+        assert kinds <= {"ForkServerProcess", "SpawnProcess"}, kinds
+    finally:
+        venv.close()
