@@ -338,7 +338,8 @@ def make_model(
     hyper : dict
         Hyperparameters by SB3 keyword; those the algorithm does not take are left out
         (``learning_rate``, ``gamma``, ``batch_size`` for all; ``n_steps``, ``n_epochs``,
-        ``gae_lambda``, ``clip_range``, ``ent_coef`` for the PPOs; ``buffer_size``,
+        ``gae_lambda``, ``clip_range``, ``ent_coef`` and the policy's ``log_std_init`` for
+        the PPOs; ``buffer_size``,
         ``learning_starts`` for SAC).
     lstm_hidden_size : int
         ``RecurrentPPO``'s LSTM size.
@@ -355,6 +356,8 @@ def make_model(
         kw = dict(net_arch=list(net_arch))
     elif algo == "recurrent_ppo":
         kw["lstm_hidden_size"] = lstm_hidden_size
+    if algo != "sac" and hyper.get("log_std_init") is not None:
+        kw["log_std_init"] = float(hyper["log_std_init"])
     policy = "MlpLstmPolicy" if algo == "recurrent_ppo" else "MlpPolicy"
     return cls(policy, venv, **pick, policy_kwargs=kw, **common)
 

@@ -27,10 +27,8 @@ Examples (docs/training.md has the commands behind the shipped model):
   python scripts/train_evader.py --learner pursuer_0 --opponents LearnedPolicy \\
       --opponent-kwargs '{"path": "models/evader_ppo.zip"}'
   python scripts/train_evader.py --algo sac --n-envs 1 --total-timesteps 20000
-  python scripts/train_evader.py --normalize --frame-stack 4 --vec-env batched --n-envs 32 \\
-      --n-steps 128 --batch-size 256
-  python scripts/train_evader.py --env-id PursuitEnv/Pursue-v0 --bc-from WavePursuer \\
-      --bc-steps 20000
+  python scripts/train_evader.py --normalize --frame-stack 4 --vec-env batched --n-envs 32
+  python scripts/train_evader.py --env-id PursuitEnv/Pursue-v0 --bc-from WavePursuer
 """
 
 from __future__ import annotations
@@ -77,7 +75,7 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 #: The arguments that are SB3 hyperparameters (make_model keeps the algorithm's).
 HYPERPARAMETERS = ("learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "gae_lambda")
-HYPERPARAMETERS += ("clip_range", "ent_coef", "buffer_size", "learning_starts")
+HYPERPARAMETERS += ("clip_range", "ent_coef", "buffer_size", "learning_starts", "log_std_init")
 #: The smallest value of each integer argument (of those with a lower bound only).
 AT_LEAST = dict.fromkeys(("total_timesteps", "n_envs", "batch_size", "n_steps", "n_epochs"), 1)
 AT_LEAST |= dict.fromkeys(("buffer_size", "n_eval_episodes", "torch_threads", "frame_stack"), 1)
@@ -153,6 +151,7 @@ class Args:
     gae_lambda: float = arg(0.95, help="PPO: GAE lambda")
     clip_range: float = arg(0.2, help="PPO: clipping parameter")
     ent_coef: float = arg(0.0, help="PPO: entropy coefficient (SAC tunes its own)")
+    log_std_init: float = arg(0.0, help="PPO: initial log std of the Gaussian policy, in [-5, 1]")
     lstm_hidden_size: int = arg(64, help="recurrent_ppo: LSTM size (one for policy, one for value)")
     normalize: bool = arg(
         False,
@@ -255,6 +254,7 @@ def check_args(args: Args) -> None:
     _number_in(args, "gae_lambda", 0, 1)
     _positive(args, "clip_range")
     _number_in(args, "ent_coef", 0)
+    _number_in(args, "log_std_init", -5, 1)
     if args.algo != "sac" and args.n_steps * args.n_envs <= 1:
         raise UsageError(
             "--n-steps x --n-envs must be > 1 for PPO (SB3 normalises the advantages over "

@@ -539,6 +539,7 @@ def test_bc_warm_start_clones_the_script_and_records_it(tmp_path, capsys):
         (["--bc-from", "HarmonicEvader", "--algo", "recurrent_ppo"], "--bc-from clones into"),
         (["--lstm-hidden-size", "0"], "--lstm-hidden-size must be an integer >= 1, got 0"),
         (["--algo", "sac", "--normalize", "--frame-stack", "2"], "SAC stores raw frames"),
+        (["--log-std-init", "-9"], "--log-std-init must be a finite number in [-5, 1], got -9"),
     ],
 )
 def test_bad_new_args_exit_2_with_one_line(tmp_path, capsys, argv, message):
@@ -599,3 +600,15 @@ def test_readme_batched_ppo_snippet_runs_and_is_set_up_to_learn(tmp_path, monkey
     assert is_vecenv_wrapped(model.get_env(), VecMonitor), "the snippet logs no episodes"
     assert rollout <= 8192 and rollout % model.batch_size == 0, (model.n_steps, model.n_envs)
     assert model.num_timesteps >= rollout and model._n_updates >= 1
+
+
+def test_log_std_init_sets_the_policys_initial_exploration():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.training import make_env, make_model
+
+    venv = DummyVecEnv([make_env("PursuitEnv/Evade-v0", {"map": "open", "max_cycles": 20}, 0)])
+    hyper = {"n_steps": 32, "batch_size": 32, "log_std_init": -1.5}
+    model = make_model("ppo", venv, net_arch=[8], hyper=hyper)
+    assert model.policy.log_std.detach().numpy().tolist() == [-1.5, -1.5]
+    venv.close()
