@@ -37,6 +37,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pursuit_env._validate import finite, non_negative, positive
+from pursuit_env.batch import harmonic_copies
 from pursuit_env.fields import HarmonicField
 from pursuit_env.motion import min_hypot
 from pursuit_env.sim import PursuitSim, SimView, sink_radius
@@ -332,7 +333,8 @@ class HarmonicEvaderCopies(_EvaderCopies):
 
     The distance test of every copy in one array operation (``np.hypot``, as the scalar
     test's ``min_hypot``); the field solved and descended (eq. 40) only in copies where
-    a pursuer is nearer than ``safe_distance``, the others standing still. Copy ``e``
+    a pursuer is nearer than ``safe_distance``, all of them in one compiled call
+    (:func:`pursuit_env.batch.harmonic_copies`), the others standing still. Copy ``e``
     plays exactly the actions of a :class:`HarmonicEvader` bound to copy ``e`` alone.
     """
 
@@ -350,8 +352,11 @@ class HarmonicEvaderCopies(_EvaderCopies):
         dist = np.where(sim.batch_active[:, rows], np.hypot(d[..., 0], d[..., 1]), np.inf)
         near = live & (dist.min(axis=1) < self.policy.safe_distance)
         g = np.zeros((sim.batch, 2))
-        for e in np.flatnonzero(near):
-            g[e] = self._solve(e).gradient(pos[e][None])[0]
+        if near.any():  # the fields of the copies in danger: one compiled call
+            on = sim.batch_active[near][:, rows]
+            centres = sim.batch_positions[near][:, rows][on]
+            ones = np.ones(int(near.sum()), dtype=np.int64)
+            _, g[near] = harmonic_copies(self.field, centres, on.sum(axis=1), pos[near], ones)
         return as_action(self.policy, normalise(g))
 
 

@@ -41,6 +41,7 @@ import numpy as np
 
 from pursuit_env import regions
 from pursuit_env._validate import non_negative, positive
+from pursuit_env.batch import harmonic_copies
 from pursuit_env.fields import DiffusionField, HarmonicField, PotentialField, WaveField
 from pursuit_env.fields.base import FieldSample
 from pursuit_env.sim import PursuitSim, SimView, sink_radius
@@ -334,8 +335,8 @@ class HarmonicPursuerCopies(FieldPursuerCopies):
     the solve for the present targets, whatever came before. So one
     :class:`~pursuit_env.fields.HarmonicField` serves every copy: reachability of all
     copies in one call and terminal guidance as in :class:`FieldPursuerCopies`, then the
-    field solved and probed (eq. 15, the present only) for each copy that still needs
-    it. Copy ``e`` plays exactly the actions a policy bound to copy ``e`` alone would.
+    field solved and probed (eq. 15, the present only) for the copies that still need
+    it, in one compiled call (:func:`pursuit_env.batch.harmonic_copies`). Copy ``e`` plays exactly the actions a policy bound to copy ``e`` alone would.
 
     Parameters
     ----------
@@ -380,10 +381,16 @@ class HarmonicPursuerCopies(FieldPursuerCopies):
             steered = np.zeros(B, dtype=bool)
             self._terminal(straight, chase, pos, stacked, steered)
             out[steered] = straight[steered]
-            for e in np.flatnonzero(chase & ~steered):
-                self.field._reset_trusted(targets[e])  # free points from the simulator
-                sample = self.field.probe(pos[e][None], time_derivative=False)
-                out[e] = policy.headings(sample)[0]
+            solve = chase & ~steered
+            if solve.any():  # the fields of those copies: one compiled call
+                ks = np.flatnonzero(solve)
+                value, gradient = harmonic_copies(
+                    self.field, _concat([targets[e] for e in ks]), counts[ks], pos[ks],
+                    np.ones(ks.size, dtype=np.int64),
+                )  # fmt: skip
+                zero = np.zeros_like(value)
+                sample = FieldSample(value, gradient, zero, np.zeros_like(gradient))
+                out[ks] = policy.headings(sample)  # the probe of eq. 15, the present only
         return as_action(policy, out)
 
 

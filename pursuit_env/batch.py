@@ -27,12 +27,17 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium import spaces
 
 from . import motion
 from ._validate import positive_int
 from .config import EnvConfig
+from .fields import HarmonicField
+from .fields.base import _combine, _stencil
+from .fields.green import _lookup_capacitance, _read_cells
+from .fields.harmonic import DENSE_READ_CELLS, KAPPA, _operator, _rim_of_targets
 from .observations import (
     FieldFeatures,
     RayCaster,
@@ -43,7 +48,7 @@ from .observations import (
 from .sim import PursuitSim, build_workspace
 from .step import advance, agent_infos, summaries
 
-__all__ = ["BatchedCopies"]
+__all__ = ["BatchedCopies", "harmonic_copies"]
 
 
 class BatchedCopies:
@@ -170,3 +175,108 @@ class BatchedCopies:
         """The info dicts of agent rows ``agents`` in copies ``envs`` (defaults: all),
         ``[copy][agent]`` (see :func:`pursuit_env.step.agent_infos`)."""
         return agent_infos(self.sim, envs, after, agents)
+
+
+# ---------------------------------------------------------------- harmonic fields of copies
+
+
+@numba.njit(cache=True, nogil=True)
+def _solve_and_sample(centres, c_start, radius, unknown, index, kappa, C, arrays, tree,
+                      points, p_start, sampling, capacity):  # fmt: skip
+    """For each copy ``k``: the rim system of its sinks ``centres[c_start[k]:c_start[k+1]]``
+    solved (:func:`~pursuit_env.fields.harmonic._rim_of_targets`, then
+    :func:`~pursuit_env.fields.green._lookup_capacitance`) and ``U``, ``grad U`` sampled at
+    its points ``points[p_start[k]:p_start[k+1]]`` (``_stencil``, ``_read_cells``,
+    ``_combine``): the steps of ``HarmonicField._reset_trusted`` and ``_sample``, in one
+    call. Returns ``(u, grad, ok, hits, misses)``; ``ok[k]`` False: copy ``k`` must take
+    the field's own path (a request larger than the cache, or a failed solve, which that
+    path reports as the field does)."""
+    h = sampling[0]
+    n_copies = c_start.size - 1
+    u = np.zeros(points.shape[0])
+    grad = np.zeros((points.shape[0], 2))
+    ok = np.ones(n_copies, dtype=np.bool_)
+    hits = 0
+    misses = 0
+    for k in range(n_copies):
+        ids, w = _rim_of_targets(centres[c_start[k] : c_start[k + 1]], radius, h, unknown, index)
+        p = points[p_start[k] : p_start[k + 1]]
+        flat, wgt = _stencil(p, sampling)
+        cells = flat.ravel()
+        if ids.size > capacity or cells.size > DENSE_READ_CELLS or cells.size > capacity:
+            ok[k] = False
+            continue
+        if ids.size == 0:  # every sink outside the unknowns: U = 0
+            vals = np.zeros(cells.size)
+        else:
+            _, x, solved, hit, miss = _lookup_capacitance(ids, w, kappa, C, arrays, tree)
+            if hit < 0 or not solved:
+                ok[k] = False
+                continue
+            vals, hit2, miss2 = _read_cells(cells, index, x, arrays, tree)
+            if hit2 < 0:
+                ok[k] = False
+                continue
+            hits += hit + hit2
+            misses += miss + miss2
+        uk, gk = _combine(vals.reshape(flat.shape), flat, wgt, sampling)
+        u[p_start[k] : p_start[k + 1]] = uk
+        grad[p_start[k] : p_start[k + 1]] = gk
+    return u, grad, ok, hits, misses
+
+
+def harmonic_copies(
+    field: HarmonicField, centres: np.ndarray, c_counts: np.ndarray, points: np.ndarray,
+    p_counts: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """One quasi-stationary harmonic ``field`` solved for each of several copies' sinks and
+    sampled at that copy's points, in one compiled call.
+
+    Copy ``k`` has the next ``c_counts[k]`` rows of ``centres`` as sinks (free points from
+    the simulator, at least one) and the next ``p_counts[k]`` rows of ``points``; its
+    values are, bit for bit, ``field._reset_trusted(its sinks)`` followed by
+    ``field.value`` and ``field.gradient`` at its points (the same kernels in the same
+    order; a copy the fused call cannot take goes through those methods themselves).
+
+    Parameters
+    ----------
+    field : HarmonicField
+        Without a pinned start (BVP-1, or reflecting walls with screening); its state
+        afterwards is unspecified.
+    centres : (C, 2) float array
+    c_counts : (K,) int array
+    points : (P, 2) float array
+    p_counts : (K,) int array
+
+    Returns
+    -------
+    value : (P,) array
+        ``V`` at the points.
+    gradient : (P, 2) array
+        ``grad V`` at the points.
+    """
+    if field.boundary == "neumann" and field._start is not None:
+        raise ValueError("harmonic_copies takes a field without a pinned start (BVP-2)")
+    if field.boundary == "neumann":  # reflecting walls: fetched as HarmonicField._reset does
+        field._op = _operator(field.workspace, "neumann", None, field.screening)
+    op = field.operator
+    cache = op.cache
+    c_start = np.concatenate([[0], np.cumsum(c_counts)]).astype(np.int64)
+    p_start = np.concatenate([[0], np.cumsum(p_counts)]).astype(np.int64)
+    pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    with cache._lock:
+        u, grad, ok, hits, misses = _solve_and_sample(
+            np.ascontiguousarray(centres, dtype=float).reshape(-1, 2), c_start,
+            float(field.target_radius), op.unknown, op.cells.index.ravel(), KAPPA,
+            float(field.C), cache._arrays, cache.factor.tree, pts, p_start,
+            field._sampling, cache.capacity,
+        )  # fmt: skip
+        cache.hits += hits
+        cache.misses += misses
+    value, gradient = field.C - u, -grad
+    for k in np.flatnonzero(~ok):  # the field's own path (it raises where the field does)
+        field._reset_trusted(np.ascontiguousarray(centres[c_start[k] : c_start[k + 1]]))
+        rows = slice(p_start[k], p_start[k + 1])
+        value[rows] = field.value(pts[rows])
+        gradient[rows] = field.gradient(pts[rows])
+    return value, gradient

@@ -280,9 +280,10 @@ class FieldFeatures:
     One quasi-stationary :class:`~pursuit_env.fields.HarmonicField` per team (sinks: the
     other team's active agents), solved when the observation is built; the fields share
     the map's factorisation with every other harmonic field on it. In a sim of ``B``
-    copies the same two fields are re-solved for each copy in turn (``features(e)``):
-    the field is quasi-stationary, so a solve depends only on that copy's positions, and
-    copy ``e`` gets the features a sim of that copy alone would, bit for bit.
+    copies the same two fields are re-solved for each copy (``self(e)`` for one copy,
+    :meth:`batch` for all of them in one compiled call per team): the field is
+    quasi-stationary, so a solve depends only on that copy's positions, and copy ``e``
+    gets the features a sim of that copy alone would, bit for bit.
     """
 
     def __init__(self, sim: PursuitSim) -> None:
@@ -310,6 +311,44 @@ class FieldFeatures:
             unit_vectors(np.ascontiguousarray(-field.gradient(pos)), NORM_GUARD, direction)
             out[rows, FIELD_DIRECTION : FIELD_DIRECTION + 2] = direction
             out[rows, FIELD_REACHABLE] = field.reachable(pos)
+        return out
+
+    def batch(self) -> np.ndarray:
+        """``(B, N, FIELD_SIZE)``: :meth:`__call__` of every copy, bit for bit, with each
+        team's field solved and sampled for all copies in one compiled call
+        (:func:`pursuit_env.batch.harmonic_copies`)."""
+        from . import regions
+        from .batch import harmonic_copies
+
+        sim = self.sim
+        n_p, B = sim.n_pursuers, sim.batch
+        out = np.zeros((B, len(sim.agent_ids), FIELD_SIZE))
+        space = regions.free_space(sim.workspace)
+        teams = ((slice(0, n_p), slice(n_p, None)), (slice(n_p, None), slice(0, n_p)))
+        for field, (rows, opp) in zip(self.fields, teams, strict=True):
+            on = sim.batch_active[:, opp]
+            counts = on.sum(axis=1)
+            ks = np.flatnonzero(counts > 0)  # copies where the team has someone to read
+            if ks.size == 0:
+                continue
+            centres = sim.batch_positions[ks][:, opp][on[ks]]
+            pos = sim.batch_positions[ks][:, rows]
+            m = pos.shape[1]
+            points = pos.reshape(-1, 2)
+            _, gradient = harmonic_copies(
+                field, centres, counts[ks], points, np.full(ks.size, m, dtype=np.int64)
+            )
+            direction = np.empty((points.shape[0], 2))
+            unit_vectors(np.ascontiguousarray(-gradient), NORM_GUARD, direction)
+            out[ks, rows, FIELD_DIRECTION : FIELD_DIRECTION + 2] = direction.reshape(-1, m, 2)
+            ok = np.empty(m, dtype=bool)
+            start = np.zeros((0, 2))
+            first = 0
+            for k, e in enumerate(ks):
+                targets = centres[first : first + counts[e]]
+                first += counts[e]
+                regions.reachable(np.ascontiguousarray(pos[k]), targets, start, space, ok)
+                out[e, rows, FIELD_REACHABLE] = ok
         return out
 
 
@@ -366,8 +405,10 @@ def batch_observations(
     observe(state, scales, rays.fan, rays.grid, out)
     if field is not None:
         features = ObservationLayout(n, rays.n_rays, field=True).field_features
-        for e in range(sim.batch):
-            out[e, :, features] = np.clip(field(e), -1.0, 1.0)
+        if sim.batch == 1:  # the single env
+            out[0, :, features] = np.clip(field(0), -1.0, 1.0)
+        else:  # the same numbers, every copy's fields in one compiled call per team
+            out[:, :, features] = np.clip(field.batch(), -1.0, 1.0)
     return out
 
 

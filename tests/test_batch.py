@@ -80,3 +80,37 @@ def test_check_actions_names_what_is_wrong(bad, match):
     with pytest.raises(ValueError, match=match):
         check_actions("actions", bad, (2, 2))
     assert check_actions("a", [[1, 2], [3, 4]], (2, 2)).dtype == np.float64
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [dict(), dict(boundary="neumann", screening_length=4.0), dict(screening_length=2.0)],
+    ids=["dirichlet", "reflecting", "screened"],
+)
+def test_harmonic_copies_equal_the_field_solved_copy_by_copy(kw):
+    from pursuit_env.batch import harmonic_copies
+    from pursuit_env.fields import HarmonicField
+    from pursuit_env.maps import make_map
+
+    ws = make_map("cluttered")
+    rng = np.random.default_rng(3)
+    sinks = np.array([1, 3, 2, 1, 1])
+    reads = np.array([1, 2, 14, 1, 3])  # 14 points = 280 cells: the field's own path
+    centres = ws.random_free_points(rng, int(sinks.sum()))
+    points = ws.random_free_points(rng, int(reads.sum()))
+    points[0] = centres[0] + 0.2  # on the rim of a sink: the steepest part
+    value, gradient = harmonic_copies(
+        HarmonicField(ws, target_radius=0.5, **kw), centres, sinks, points, reads
+    )
+    ref = HarmonicField(ws, target_radius=0.5, **kw)
+    c, p = np.cumsum(np.r_[0, sinks]), np.cumsum(np.r_[0, reads])
+    for k in range(sinks.size):
+        ref.reset(centres[c[k] : c[k + 1]])
+        np.testing.assert_array_equal(value[p[k] : p[k + 1]], ref.value(points[p[k] : p[k + 1]]))
+        np.testing.assert_array_equal(
+            gradient[p[k] : p[k + 1]], ref.gradient(points[p[k] : p[k + 1]])
+        )
+    assert np.abs(gradient).max() > 0.1 and (value < 1).all()
+    pinned = HarmonicField(ws, boundary="neumann").reset(centres[:1], start=points[1])
+    with pytest.raises(ValueError, match="pinned start"):
+        harmonic_copies(pinned, centres[:1], sinks[:1], points[:1], reads[:1])
