@@ -165,7 +165,11 @@ def test_batch_hook_is_asked_not_the_type():
     assert A.WavePursuer().batch_player(sim, "pursuer_0") is not None
     assert A.DiffusionPursuer().batch_player(sim, "pursuer_0") is not None
     assert A.WavePursuer(boundary="neumann").batch_player(sim, "pursuer_0") is None  # BVP-2
-    assert A.HarmonicPursuer().batch_player(sim, "pursuer_0") is None  # quasi-stationary
+    # quasi-stationary: its own copies (one field re-solved per copy), Dirichlet walls only
+    assert (
+        type(A.HarmonicPursuer().batch_player(sim, "pursuer_0")).__name__ == "HarmonicPursuerCopies"
+    )
+    assert A.HarmonicPursuer(boundary="neumann").batch_player(sim, "pursuer_0") is None
     assert A.PurePursuit().batch_player(sim, "pursuer_0") is None  # no hook
     with pytest.raises(ValueError, match="plays the pursuer team"):
         A.WavePursuer().batch_player(sim, "evader_0")
