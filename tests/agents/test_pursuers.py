@@ -175,3 +175,30 @@ def test_batch_hook_is_asked_not_the_type():
         A.WavePursuer().batch_player(sim, "evader_0")
     with pytest.raises(ValueError, match="plays the pursuer team"):
         BatchedPursuitVectorEnv(2, learner="pursuer_0", opponents="WavePursuer", map="open")
+
+
+# --- eq. 12's scale C ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("inf"), float("nan")])
+def test_wave_pursuer_refuses_a_scale_that_is_not_positive_and_finite(bad):
+    with pytest.raises(ValueError, match="C must be (finite and > 0|a finite number)"):
+        A.WavePursuer(ode="paper", C=bad)
+
+
+def test_eq_12_turns_with_c_and_gradient_is_its_large_c_limit():
+    """Where the target approaches, dV/dt / beta scales as 1 / C: eq. 12 runs uphill at
+    C = 1 and descends like ``ode="gradient"`` once C is large."""
+    from pursuit_env.fields.base import FieldSample
+
+    grad = np.array([[0.02, 0.0]])
+    for C, uphill in ((1.0, True), (1e6, False)):
+        p = A.WavePursuer(ode="paper", C=C)
+        # the field of scale C: V, grad V and dV/dt all scale with C
+        sample = FieldSample(np.array([0.5 * C]), C * grad, np.array([-0.05 * C]), 0 * grad)
+        heading = p.headings(sample)[0]
+        assert (heading[0] > 0) == uphill
+        plain = A.WavePursuer(ode="gradient", C=C).headings(sample)[0]
+        assert plain[0] < 0  # descent: against grad V
+    assert A.WavePursuer(ode="paper", C=2.0).params["C"] == 2.0
+    assert "C" not in A.WavePursuer().params  # the default is not spelt out
