@@ -60,7 +60,7 @@ __all__ = [
 @dataclass(frozen=True)
 class Job:
     """One episode of the matrix: policy specs, map, evader speed (the pursuer runs 1 m/s),
-    seed, steps of 0.1 s, ``terminate_on_capture``."""
+    seed, steps of 0.1 s, ``terminate_on_capture``, ``observe_field``."""
 
     pursuer: str
     evader: str
@@ -69,6 +69,8 @@ class Job:
     seed: int
     max_cycles: int
     terminate_on_capture: bool
+    #: The observations carry the field features (for learned policies trained with them).
+    observe_field: bool = False
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,7 @@ def make_env(job: Job) -> Any:
         pursuer_speed=1.0,
         evader_speed=job.speed_ratio,
         terminate_on_capture=job.terminate_on_capture,
+        observe_field=job.observe_field,
     )
 
 

@@ -123,6 +123,11 @@ class Args:
     seed_offset: int = arg(0, help="the first seed (>= 0)", type=int_at_least(0))
     max_cycles: int = arg(500, help="steps of 0.1 s", type=positive_int)
     no_terminate: bool = arg(False, help="terminate_on_capture=False (lock experiments)")
+    observe_field: bool = arg(
+        False,
+        help="observe_field=True: the observations carry the field features (for learned "
+        "policies trained with them; scripted policies do not read observations)",
+    )
     processes: int = arg(
         2,
         help="worker processes; with --backend ray, the CPUs of the local Ray instance",
@@ -195,7 +200,10 @@ def check_arguments(ap: argparse.ArgumentParser, args: Args, root: str) -> None:
         except (TypeError, ValueError) as e:
             ap.error(f"argument --maps: {e}")
         for r in args.speed_ratios:
-            job = Job("", "", m, r, args.seed_offset, args.max_cycles, not args.no_terminate)
+            job = Job(
+                "", "", m, r, args.seed_offset, args.max_cycles, not args.no_terminate,
+                args.observe_field,
+            )  # fmt: skip
             try:
                 envs.setdefault(m, make_env(job))
             except (TypeError, ValueError) as e:
@@ -229,11 +237,16 @@ def make_out_dir(ap: argparse.ArgumentParser, out: Path) -> None:
         ap.error(f"argument --out-dir: {str(out)!r} is not writable")
 
 
+#: Episode settings added after runs were made, with what a run without them played.
+LATER_KEYS = {"observe_field": False}
+
+
 def episode_settings(args: Args) -> dict:
     """What every episode of a run shares and ``episodes.csv`` does not say."""
     return {
         "max_cycles": args.max_cycles,
         "terminate_on_capture": not args.no_terminate,
+        "observe_field": args.observe_field,
         "pursuer_speed": 1.0,
         "pursuit_env": pursuit_env.__version__,
     }
@@ -266,7 +279,9 @@ def resume_from(
         )
     now = episode_settings(args)
     differ = [
-        f"{k}={settings.get(k)!r} there, {v!r} here" for k, v in now.items() if settings.get(k) != v
+        f"{k}={settings.get(k, LATER_KEYS.get(k))!r} there, {v!r} here"
+        for k, v in now.items()
+        if settings.get(k, LATER_KEYS.get(k)) != v
     ]
     if differ:
         ap.error(
@@ -312,7 +327,16 @@ def main(argv: list[str] | None = None) -> int:
     root = os.getcwd()
     check_arguments(ap, args, root)
     jobs = [
-        Job(p, e, m, r, args.seed_offset + s, args.max_cycles, not args.no_terminate)
+        Job(
+            p,
+            e,
+            m,
+            r,
+            args.seed_offset + s,
+            args.max_cycles,
+            not args.no_terminate,
+            args.observe_field,
+        )  # fmt: skip
         for p, e, m, r in itertools.product(
             args.pursuers, args.evaders, args.maps, args.speed_ratios
         )

@@ -340,3 +340,18 @@ def test_a_family_of_layouts_is_played_and_a_bad_map_spec_is_one_line(tmp_path, 
     rows = (out / "episodes.csv").read_text().splitlines()
     assert len(rows) == 3 and all("cluttered:seed=500..501" in r for r in rows[1:])
     assert "deterministic" in refused([*argv[:4], "--maps", "open:seed=3", *argv[6:]], capsys)
+
+
+def test_observe_field_reaches_the_env_and_a_learned_policy_checks_it(tmp_path, capsys):
+    out = tmp_path / "of"
+    argv = [
+        "--pursuers", "PurePursuit", "--evaders", "StationaryTarget", "--maps", "open",
+        "--seeds", "1", "--max-cycles", "5", "--processes", "1", "--out-dir", str(out),
+        "--no-plot",
+    ]  # fmt: skip
+    assert bench([*argv, "--observe-field"]) == 0
+    assert strict_json(out / "metadata.json")["episode_settings"]["observe_field"] is True
+    # the shipped evader was trained without the field features: its layout check refuses
+    learned = "LearnedPolicy:path=models/evader_ppo.zip"
+    line = refused([*argv[:2], "--evaders", learned, *argv[4:], "--observe-field"], capsys)
+    assert "observe_field" in line
