@@ -63,18 +63,24 @@ def test_wave_pursuer_batch_equals_separate_envs_across_resets():
     assert ended >= 8  # several auto-resets (truncations every 40 steps) were compared
 
 
+def assert_lockstep(a, b, steps: int, seed: int, action_seed: int) -> None:
+    """Two batched envs seeded alike, stepped with the same random actions: equal
+    observations, rewards and dones at every step."""
+    a.seed(seed)
+    b.seed(seed)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    rng = np.random.default_rng(action_seed)
+    for _ in range(steps):
+        act = rng.uniform(-1, 1, size=(a.num_envs, 2)).astype(np.float32)
+        for x, y in zip(a.step(act)[:3], b.step(act)[:3], strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
 def test_threads_change_nothing():
     kw = dict(learner="evader_0", opponents="WavePursuer", max_cycles=30, map="open")
     a = BatchedPursuitEnv(5, threads=1, **kw)
     b = BatchedPursuitEnv(5, threads=2, **kw)
-    a.seed(3)
-    b.seed(3)
-    np.testing.assert_array_equal(a.reset(), b.reset())
-    rng = np.random.default_rng(0)
-    for _ in range(70):
-        act = rng.uniform(-1, 1, size=(5, 2)).astype(np.float32)
-        for x, y in zip(a.step(act)[:3], b.step(act)[:3], strict=True):
-            np.testing.assert_array_equal(x, y)
+    assert_lockstep(a, b, 70, seed=3, action_seed=0)
     ws = a.copies.core.workspace  # every copy's field, sampled on a grid of points
     xy = np.stack(np.meshgrid(np.linspace(0.5, ws.width - 0.5, 9), [1.0, ws.height / 2]), -1)
     points = np.broadcast_to(xy.reshape(1, -1, 2), (5, xy.size // 2, 2))
@@ -121,14 +127,7 @@ def test_batch_opponents_false_plays_per_copy_with_the_same_results():
     hooks, copies = BatchedPursuitEnv(3, **kw), BatchedPursuitEnv(3, batch_opponents=False, **kw)
     assert not isinstance(hooks.opponents["evader_0"], PerCopy)
     assert isinstance(copies.opponents["evader_0"], PerCopy)
-    hooks.seed(1)
-    copies.seed(1)
-    np.testing.assert_array_equal(hooks.reset(), copies.reset())
-    rng = np.random.default_rng(1)
-    for _ in range(40):
-        act = rng.uniform(-1, 1, size=(3, 2)).astype(np.float32)
-        for x, y in zip(hooks.step(act)[:3], copies.step(act)[:3], strict=True):
-            np.testing.assert_array_equal(x, y)
+    assert_lockstep(hooks, copies, 40, seed=1, action_seed=1)
     with pytest.raises(ValueError, match="batch_opponents"):
         BatchedPursuitVectorEnv(2, batch_opponents="no")
 
