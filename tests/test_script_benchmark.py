@@ -267,6 +267,7 @@ def test_metadata_is_standard_json(tmp_path):
     assert meta["episode_settings"] == {
         "max_cycles": 40,
         "terminate_on_capture": True,
+        "observe_field": False,
         "pursuer_speed": 1.0,
         "pursuit_env": meta["episode_settings"]["pursuit_env"],
     }
