@@ -353,6 +353,7 @@ def test_observe_field_reaches_the_env_and_a_learned_policy_checks_it(tmp_path, 
     assert bench([*argv, "--observe-field"]) == 0
     assert strict_json(out / "metadata.json")["episode_settings"]["observe_field"] is True
     # the shipped evader was trained without the field features: its layout check refuses
+    pytest.importorskip("stable_baselines3")
     learned = "LearnedPolicy:path=models/evader_ppo.zip"
     line = refused([*argv[:2], "--evaders", learned, *argv[4:], "--observe-field"], capsys)
     assert "observe_field" in line

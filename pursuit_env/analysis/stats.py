@@ -142,9 +142,17 @@ def paired_contrast(
     elif n < 2:
         p = math.nan
     else:
+        import warnings
+
         from scipy import stats
 
-        p = float(stats.wilcoxon(diff, zero_method="wilcox", alternative=alternative).pvalue)
+        with warnings.catch_warnings():
+            # old scipy (1.10, our floor) warns when zero differences move it from the
+            # exact distribution to the normal approximation, and when that approximation
+            # has few samples: notes on its method, not on the data
+            warnings.filterwarnings("ignore", "Exact p-value calculation does not work")
+            warnings.filterwarnings("ignore", "Sample size too small for normal approximation")
+            p = float(stats.wilcoxon(diff, zero_method="wilcox", alternative=alternative).pvalue)
     return PairedContrast(mean, low, high, p, n, alternative)
 
 
