@@ -43,12 +43,12 @@ from typing import Any
 import numpy as np
 
 from pursuit_env.config import EnvConfig
-from pursuit_env.sim import SimView
+from pursuit_env.sim import PursuitSim, SimView
 
-from .base import Policy
+from .base import Policy, as_action
 from .model_config import LAYOUT_KEYS, read_config, recorded_layout
 
-__all__ = ["ALGOS", "LAYOUT_KEYS", "LearnedPolicy", "algo_class", "load_model"]
+__all__ = ["LearnedCopies", "ALGOS", "LAYOUT_KEYS", "LearnedPolicy", "algo_class", "load_model"]
 
 #: The algorithms a model may be trained with (``recurrent_ppo``: sb3-contrib's
 #: ``RecurrentPPO``, which needs the sb3-contrib package).
@@ -205,6 +205,13 @@ class LearnedPolicy(Policy):
         differ from those the model's JSON records (default). ``False`` plays anyway: the
         observation's shape is still checked, but its entries may mean other things than
         in training.
+    batch : bool
+        In an env of copies (the batched and grouped training envs), play every copy with
+        one forward pass (:meth:`batch_player`), for a model without memory
+        (``frame_stack`` 1, not recurrent). Off by default: torch rounds a pass over many
+        rows differently from one row, so the copies are then not bit-identical to
+        ``SingleAgentEnv`` (actions agree to float32 rounding). For training against a
+        learned opponent (co-training), where speed matters and bit-identity does not.
 
     Attributes
     ----------
@@ -228,9 +235,13 @@ class LearnedPolicy(Policy):
         deterministic: bool = True,
         device: str = "cpu",
         check_layout: bool = True,
+        batch: bool = False,
     ) -> None:
         if not isinstance(check_layout, bool | np.bool_):
             raise ValueError(f"check_layout must be True or False, got {check_layout!r}")
+        if not isinstance(batch, bool | np.bool_):
+            raise ValueError(f"batch must be True or False, got {batch!r}")
+        self.batch = bool(batch)
         self.check_layout = bool(check_layout)
         self.path = _model_path(path)
         self.config = read_config(self.path)
@@ -257,6 +268,8 @@ class LearnedPolicy(Policy):
             self.params["deterministic"] = False
         if not self.check_layout:
             self.params["check_layout"] = False
+        if self.batch:
+            self.params["batch"] = True
         #: The agent id the model was trained as (from the config), e.g. "evader_0".
         self.trained_as = self.config.get("learner")
 
@@ -305,7 +318,9 @@ class LearnedPolicy(Policy):
                     stacklevel=3,
                 )
 
-    def _check_layout(self, here: dict[str, Any], shape: tuple | None) -> None:
+    def _check_layout(
+        self, here: dict[str, Any], shape: tuple | None, agent_id: str | None = None
+    ) -> None:
         """Raise if a layout key of the env differs from the model's training."""
         differ = [
             f"{k} {self.layout[k]!r} in training, {here[k]!r} here"
@@ -320,7 +335,7 @@ class LearnedPolicy(Policy):
                 f" (observation shape {tuple(shape)} here, {self.observation_shape} in training)"
             )
         raise ValueError(
-            f"{self.agent_id} of this env has another observation layout than "
+            f"{agent_id or self.agent_id} of this env has another observation layout than "
             f"{self.path.name} was trained on{shapes}: {'; '.join(differ)}. Play it with the "
             "training's settings, or pass check_layout=False to play anyway (its "
             "observation entries then mean other things than in training)"
@@ -402,6 +417,67 @@ class LearnedPolicy(Policy):
             raise ValueError("LearnedPolicy acts on the agent's observation; got None")
         return self.predict(observation, self.rng)
 
+    def batch_player(
+        self, sim: PursuitSim, agent_id: str, *, threads: int = 1
+    ) -> LearnedCopies | None:
+        """With ``batch=True`` and a model without memory, one forward pass for every copy
+        (:class:`LearnedCopies`); else None (one policy object per copy, bit-identical to
+        the single env). The layout and team are checked once, against ``sim``'s config."""
+        if not self.batch or self.frame_stack > 1 or self.algo == "recurrent_ppo":
+            return None
+        if self.check_layout:
+            self._check_layout({k: getattr(sim.config, k) for k in LAYOUT_KEYS}, None, agent_id)
+        return LearnedCopies(self, sim, agent_id)
+
     def __repr__(self) -> str:
         extra = "" if self.check_layout else ", check_layout=False"
+        extra += ", batch=True" if self.batch else ""
         return f"LearnedPolicy(path={str(self.path)!r}, algo={self.algo!r}{extra})"
+
+
+class LearnedCopies:
+    """A :class:`LearnedPolicy` (no memory) playing one agent in every copy of a batch with
+    one forward pass per step (``LearnedPolicy(..., batch=True)``).
+
+    The same normalisation, clipping and output check as :meth:`LearnedPolicy.predict`;
+    a stochastic policy draws each copy's noise from the generator ``reset_copy`` gives
+    that copy. Not bit-identical to one pass per copy (torch's batched rounding).
+    """
+
+    def __init__(self, policy: LearnedPolicy, sim: PursuitSim, agent_id: str) -> None:
+        self.policy, self.sim, self.agent_id = policy, sim, agent_id
+        self.rngs: list[np.random.Generator | None] = [None] * sim.batch
+
+    def reset_copy(self, e: int, rng: np.random.Generator) -> None:
+        self.rngs[e] = rng
+
+    def act(self, observations: np.ndarray, live: np.ndarray) -> np.ndarray:
+        pol = self.policy
+        out = np.zeros((len(live), 2), dtype=np.float32)
+        rows = np.flatnonzero(live)
+        if not len(rows):
+            return out
+        x = np.asarray(observations[rows], dtype=np.float32)
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{self.agent_id}: an observation is not finite")
+        x = pol._model_input(x)  # normalisation only (no frame stack here)
+        import torch as th
+
+        policy = pol.model.policy
+        obs_t, _ = policy.obs_to_tensor(x)
+        with th.no_grad():
+            if pol.algo == "sac":
+                mean, log_std, _ = policy.actor.get_action_dist_params(obs_t)
+                mean, std = mean.numpy(), log_std.exp().numpy()
+            else:
+                dist = policy.get_distribution(obs_t).distribution
+                mean, std = dist.mean.numpy(), dist.stddev.numpy()
+        a = mean.astype(float)
+        if not pol.deterministic:
+            noise = np.stack([self.rngs[e].standard_normal(2) for e in rows])
+            a = a + std * noise
+        if pol.algo == "sac":
+            a = np.tanh(a)
+        a = np.clip(a, -1.0, 1.0)
+        out[rows] = as_action(pol, a)
+        return out

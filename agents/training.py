@@ -65,6 +65,7 @@ __all__ = [
     "close_quietly",
     "deferred_interrupt",
     "describe_env",
+    "first_opponent",
     "json_kwargs",
     "make_env",
     "make_model",
@@ -239,7 +240,13 @@ def make_env(env_id: str, kwargs: dict[str, Any], seed: int | None = None):
 
 
 def make_venv(
-    env_id: str, kwargs: dict[str, Any], n_envs: int, seed: int, batched: bool = False
+    env_id: str,
+    kwargs: dict[str, Any],
+    n_envs: int,
+    seed: int,
+    batched: bool = False,
+    groups: int | None = None,
+    rotate_every: int = 0,
 ) -> VecEnv:
     """The training envs, under a ``VecMonitor``.
 
@@ -256,12 +263,31 @@ def make_venv(
     batched : bool
         Instead, ``n_envs`` copies in one :class:`agents.envs.BatchedPursuitEnv` (the same
         episodes, stepped together).
+    groups : int, optional
+        Instead, :class:`agents.envs.GroupedPursuitEnv`: ``groups`` groups of
+        ``n_envs // groups`` copies (``n_envs`` must be a multiple), on the layouts of
+        ``kwargs["map_seeds"]`` (the pool; without it every group plays ``kwargs``' map),
+        moved every ``rotate_every`` vector steps, against ``kwargs["opponents"]`` (a list:
+        one entry per group, cycled); the layout order is seeded by ``seed``.
 
     Raises
     ------
     TypeError, ValueError
         A setting the batched env refuses.
     """
+    if groups is not None:
+        from agents.envs import GroupedPursuitEnv
+
+        if n_envs % groups:
+            raise ValueError(f"n_envs ({n_envs}) must be a multiple of groups ({groups})")
+        kw = {**GYM_IDS[env_id], **kwargs}
+        pool = kw.pop("map_seeds", None)
+        return VecMonitor(
+            GroupedPursuitEnv(
+                groups, n_envs // groups, map_seeds=pool, rotate_every=rotate_every,
+                layout_seed=seed, **kw,
+            )
+        )  # fmt: skip
     if batched:
         from agents.envs import BatchedPursuitEnv
 
@@ -270,6 +296,17 @@ def make_venv(
     if n_envs == 1:
         return VecMonitor(DummyVecEnv(fns))
     return VecMonitor(SubprocVecEnv(fns, start_method=safe_start_method()))  # never fork
+
+
+def first_opponent(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` with a list of opponents (the grouped env's mixture) replaced by its first
+    entry, and a list of ``opponent_kwargs`` by its first: the single env of the
+    evaluation, of the run's checks and of behaviour cloning."""
+    out = dict(kwargs)
+    for key in ("opponents", "opponent_kwargs"):
+        if isinstance(out.get(key), list):
+            out[key] = out[key][0]
+    return out
 
 
 def close_quietly(venv: VecEnv) -> None:
@@ -451,13 +488,24 @@ def _json_object(text: str, flag: str, what: str) -> dict[str, Any]:
     return value
 
 
+def _json_list(text: str, flag: str) -> list[str]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{flag} is not valid JSON ({e}): {text!r}") from None
+    if not value or not all(isinstance(v, str) for v in value):
+        raise ValueError(f"{flag} as a JSON list must hold policy names or specs, got {text!r}")
+    return value
+
+
 def json_kwargs(
     env_kwargs: str, learner: str | None, opponents: str | None, opponent_kwargs: str
 ) -> dict[str, Any]:
     """Keywords for ``gymnasium.make(env_id, ...)`` from the command line's texts.
 
     ``env_kwargs`` and ``opponent_kwargs`` are JSON objects; ``opponents`` a policy name or
-    a JSON object (agent id -> name). A ValueError names the flag (``--env-kwargs``,
+    spec, a JSON object (agent id -> name), or a JSON list of names or specs (the grouped
+    env's mixture, one per group). A ValueError names the flag (``--env-kwargs``,
     ``--opponents``, ``--opponent-kwargs``) that is not JSON or not an object.
     """
     kwargs = _json_object(env_kwargs, "--env-kwargs", "env configuration keys")
@@ -467,6 +515,8 @@ def json_kwargs(
         kwargs["opponents"] = (
             _json_object(opponents, "--opponents", "agent ids to policy names")
             if opponents.lstrip().startswith("{")
+            else _json_list(opponents, "--opponents")
+            if opponents.lstrip().startswith("[")
             else opponents
         )
     opp_kwargs = _json_object(opponent_kwargs, "--opponent-kwargs", "policy parameters")

@@ -29,6 +29,9 @@ Examples (docs/training.md has the commands behind the shipped model):
   python scripts/train_evader.py --algo sac --n-envs 1 --total-timesteps 20000
   python scripts/train_evader.py --normalize --frame-stack 4 --vec-env batched --n-envs 32
   python scripts/train_evader.py --env-id PursuitEnv/Pursue-v0 --bc-from WavePursuer
+  python scripts/train_evader.py --vec-env grouped --n-envs 32 --groups 8 --rotate-every 2048 \\
+      --env-kwargs '{"map": "cluttered", "map_seeds": [100, 101, 102, 103, 104, 105, 106, 107, 108]}' \\
+      --opponents '["WavePursuer", "HarmonicPursuer"]'
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ from agents.training import (
     close_quietly,
     deferred_interrupt,
     describe_env,
+    first_opponent,
     json_kwargs,
     make_callbacks,
     make_env,
@@ -80,7 +84,7 @@ HYPERPARAMETERS += ("clip_range", "ent_coef", "buffer_size", "learning_starts", 
 AT_LEAST = dict.fromkeys(("total_timesteps", "n_envs", "batch_size", "n_steps", "n_epochs"), 1)
 AT_LEAST |= dict.fromkeys(("buffer_size", "n_eval_episodes", "torch_threads", "frame_stack"), 1)
 AT_LEAST |= {"lstm_hidden_size": 1, "bc_steps": 2, "bc_epochs": 1, "learning_starts": 0}
-AT_LEAST |= {"eval_freq": 0, "checkpoint_freq": 0}
+AT_LEAST |= {"eval_freq": 0, "checkpoint_freq": 0, "groups": 1, "rotate_every": 0}
 #: The largest seed: SB3 seeds numpy's legacy generator, which takes 32 bits.
 MAX_SEED = 2**32 - 1
 
@@ -100,7 +104,7 @@ class Args:
     )
     opponents: str | None = arg(
         None,
-        help="opponent policy name from agents.POLICIES, or a JSON mapping agent id -> name; default: the id's",
+        help="opponent policy name or spec from agents.POLICIES, a JSON mapping agent id -> name, or (--vec-env grouped) a JSON list of names or specs, one per group, cycled (the evaluation plays the first); default: the id's",
     )
     opponent_kwargs: str = arg(
         "{}",
@@ -129,8 +133,16 @@ class Args:
     )
     vec_env: str = arg(
         "subproc",
-        help="subproc (SubprocVecEnv / DummyVecEnv over single envs) or batched (agents.envs.BatchedPursuitEnv: the same episodes, stepped together)",
-        choices=["subproc", "batched"],
+        help="subproc (SubprocVecEnv / DummyVecEnv over single envs), batched (agents.envs.BatchedPursuitEnv: the same episodes, stepped together) or grouped (agents.envs.GroupedPursuitEnv: --groups batches, each on a layout of map_seeds and against an entry of --opponents)",
+        choices=["subproc", "batched", "grouped"],
+    )
+    groups: int = arg(
+        8,
+        help="--vec-env grouped: groups of --n-envs / --groups copies (--n-envs a multiple); each plays one layout of env_kwargs' map_seeds at a time",
+    )
+    rotate_every: int = arg(
+        0,
+        help="--vec-env grouped: vector steps between moves of one group to the next layout of the pool (0: never)",
     )
     seed: int = arg(
         0,
@@ -270,6 +282,13 @@ def check_args(args: Args) -> None:
         raise UsageError(
             f"{flag('env_id')}: unknown env id {args.env_id!r}; registered: {sorted(GYM_IDS)}"
         )
+    if args.vec_env == "grouped" and args.n_envs % args.groups:
+        raise UsageError(
+            f"--n-envs ({args.n_envs}) must be a multiple of --groups ({args.groups}) with "
+            "--vec-env grouped"
+        )
+    if args.rotate_every and args.vec_env != "grouped":
+        raise UsageError("--rotate-every goes with --vec-env grouped")
     if args.run_name is not None and not args.run_name.strip():
         raise UsageError(f"{flag('run_name')} must not be empty")
 
@@ -306,8 +325,14 @@ def prepare(args: Args, argv: list[str] | None) -> Setup:
         kwargs = json_kwargs(args.env_kwargs, args.learner, args.opponents, args.opponent_kwargs)
     except ValueError as e:
         raise UsageError(str(e)) from None
+    if isinstance(kwargs.get("opponents"), list) and args.vec_env != "grouped":
+        raise UsageError("--opponents as a JSON list (one per group) needs --vec-env grouped")
+    if args.rotate_every and not kwargs.get("map_seeds"):
+        raise UsageError(
+            "--rotate-every moves groups between layouts: give map_seeds in --env-kwargs"
+        )
     try:
-        env = gymnasium.make(args.env_id, **kwargs).unwrapped
+        env = gymnasium.make(args.env_id, **first_opponent(kwargs)).unwrapped
     except (TypeError, ValueError, KeyError, OSError) as e:
         raise UsageError(
             f"--env-kwargs/--learner/--opponents/--opponent-kwargs: {one_line(e)}"
@@ -360,18 +385,25 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_USAGE
         torch.set_num_threads(args.torch_threads)
         batched = args.vec_env == "batched"
+        groups = args.groups if args.vec_env == "grouped" else None
         wrap = dict(normalize=args.normalize, frame_stack=args.frame_stack, gamma=args.gamma)
         try:
-            venv = make_venv(args.env_id, setup.kwargs, args.n_envs, args.seed, batched)
+            venv = make_venv(
+                args.env_id, setup.kwargs, args.n_envs, args.seed, batched, groups,
+                args.rotate_every,
+            )  # fmt: skip
             venv = wrap_venv(venv, **wrap)
         except (TypeError, ValueError) as e:
-            if not batched:
+            if args.vec_env == "subproc":
                 raise
-            print(f"train_evader.py: error: --vec-env batched: {one_line(e)}", file=sys.stderr)
+            print(
+                f"train_evader.py: error: --vec-env {args.vec_env}: {one_line(e)}", file=sys.stderr
+            )
             return EXIT_USAGE
         try:
             eval_seed = args.seed + args.eval_seed_offset
-            eval_env = VecMonitor(DummyVecEnv([make_env(args.env_id, setup.kwargs, eval_seed)]))
+            one = first_opponent(setup.kwargs)
+            eval_env = VecMonitor(DummyVecEnv([make_env(args.env_id, one, eval_seed)]))
             eval_env = wrap_venv(eval_env, **wrap, training=False)
             try:
                 return train(setup, venv, eval_env)
@@ -404,6 +436,9 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
             "env_id": args.env_id,
             "learner": learner,
             "opponents": probe["opponents"],
+            "opponent_mixture": kwargs["opponents"]
+            if isinstance(kwargs.get("opponents"), list)
+            else None,
             "gym_kwargs": kwargs,
             "env_config": probe["env_config"],
             "observation_shape": probe["observation_shape"],
@@ -433,7 +468,7 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
     if args.bc_from is not None:  # the training env's settings and seeds, not the evaluation's
         print(f"cloning {args.bc_from} for {args.bc_steps} steps", flush=True)
         bc = warm_start(
-            model, args.env_id, kwargs, args.bc_from, args.bc_steps, seed=args.seed,
+            model, args.env_id, first_opponent(kwargs), args.bc_from, args.bc_steps, seed=args.seed,
             frame_stack=args.frame_stack, epochs=args.bc_epochs,
         )  # fmt: skip
         record.settings["bc"] = bc

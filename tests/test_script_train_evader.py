@@ -164,6 +164,41 @@ def test_batched_vec_env_trains_and_records_the_same_config(tmp_path):
     assert agents.LearnedPolicy(tmp_path / "v" / "model.zip").trained_as == "evader_0"
 
 
+def test_grouped_vec_env_trains_across_layouts_against_a_mixture(tmp_path):
+    kwargs = '{"map": "cluttered", "map_options": {"size": 48}, "map_seeds": [1, 2, 3], "max_cycles": 50}'
+    argv = [
+        "--vec-env", "grouped", "--groups", "2", "--rotate-every", "16", "--env-kwargs", kwargs,
+        "--opponents", '["WavePursuer", "HarmonicPursuer"]', "--total-timesteps", "256",
+        "--n-steps", "32", "--batch-size", "64", "--n-envs", "4", "--eval-freq", "128",
+        "--n-eval-episodes", "1", "--checkpoint-freq", "0", "--out-dir", str(tmp_path),
+        "--run-name", "g", "--no-progress-bar",
+    ]  # fmt: skip
+    assert train(argv) == 0
+    cfg = json.loads((tmp_path / "g" / "model.json").read_text())
+    assert cfg["opponent_mixture"] == ["WavePursuer", "HarmonicPursuer"]
+    assert "WavePursuer" in cfg["opponents"]["pursuer_0"]  # the evaluation's: the first
+    assert cfg["args"]["groups"] == 2 and cfg["args"]["rotate_every"] == 16
+    assert (tmp_path / "g" / "curve.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--vec-env", "grouped", "--n-envs", "3", "--groups", "2"], "multiple of --groups"),
+        (["--rotate-every", "5"], "--rotate-every goes with --vec-env grouped"),
+        (["--opponents", '["WavePursuer"]'], "needs --vec-env grouped"),
+        (["--vec-env", "grouped", "--n-envs", "2", "--groups", "2", "--rotate-every", "4"],
+         "give map_seeds"),
+        (["--vec-env", "grouped", "--n-envs", "8", "--opponents", "[1]"], "policy names or specs"),
+    ],
+)  # fmt: skip
+def test_grouped_settings_are_checked_before_anything_is_made(tmp_path, capsys, extra, message):
+    argv = ["--env-kwargs", OPEN, "--out-dir", str(tmp_path / "out"), *extra]
+    assert train(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
 def test_sac_smoke_and_algorithm_detection_without_config(tmp_path):
     argv = [
         "--algo", "sac", "--env-kwargs", OPEN, "--total-timesteps", "300",

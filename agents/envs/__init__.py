@@ -8,6 +8,8 @@
                                          map, stepped together
 :class:`BatchedPursuitEnv`               the same copies as a stable-baselines3 ``VecEnv``
                                          (needs the ``train`` extra)
+:class:`GroupedPursuitEnv`               groups of such copies, each on its own layout
+                                         and opponents, as one SB3 ``VecEnv`` (``train``)
 :class:`ScriptedTeamEnv`                 PettingZoo ``ParallelEnv``: some agents scripted
                                          (RLlib's env, :func:`agents.rllib.make_rllib_env`)
 =======================================  ===================================================
@@ -29,6 +31,8 @@ Modules, by concern:
 * :mod:`~agents.envs.batched`: the learner and its opponents in ``B`` copies
   (:class:`~agents.envs.batched.LearnerCopies`) and :class:`BatchedPursuitVectorEnv`;
 * :mod:`~agents.envs.sb3`: :class:`BatchedPursuitEnv`;
+* :mod:`~agents.envs.grouped`: :class:`GroupedPursuitEnv` (training across maps and
+  opponent mixtures at the batched env's speed);
 * :mod:`~agents.envs.scripted_team`: :class:`ScriptedTeamEnv`.
 
 Names are imported on first use, so ``import agents.envs`` needs no stable-baselines3.
@@ -41,12 +45,19 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__all__ = ["BatchedPursuitEnv", "BatchedPursuitVectorEnv", "ScriptedTeamEnv", "SingleAgentEnv"]
+__all__ = [
+    "BatchedPursuitEnv",
+    "BatchedPursuitVectorEnv",
+    "GroupedPursuitEnv",
+    "ScriptedTeamEnv",
+    "SingleAgentEnv",
+]
 
 _HOMES = {
     "SingleAgentEnv": "single",
     "BatchedPursuitVectorEnv": "batched",
     "BatchedPursuitEnv": "sb3",
+    "GroupedPursuitEnv": "grouped",
     "ScriptedTeamEnv": "scripted_team",
 }
 

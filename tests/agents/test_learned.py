@@ -338,3 +338,48 @@ def test_a_pool_of_learned_policies_after_torch_threads_started_does_not_hang(tm
             proc.communicate()
             pytest.fail("the benchmark's pool hung after torch started its threads in the parent")
     assert proc.returncode == 0 and "played 4" in out, err
+
+
+# --- batch=True: one forward pass for every copy ------------------------------------------
+
+
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_batch_plays_every_copy_in_one_pass_as_the_per_copy_policies_do(deterministic):
+    """LearnedPolicy(batch=True) in the batched env: one LearnedCopies player (no PerCopy),
+    actions equal to one policy per copy up to float32 rounding, the same episode ends."""
+    from agents.envs import BatchedPursuitEnv
+    from agents.learned import LearnedCopies
+
+    kw = dict(learner="pursuer_0", opponents="LearnedPolicy", map="open", max_cycles=300)
+    path = {"path": str(SHIPPED), "deterministic": deterministic}
+    ref = BatchedPursuitEnv(4, opponent_kwargs=path, **kw)
+    bat = BatchedPursuitEnv(4, opponent_kwargs={**path, "batch": True}, **kw)
+    assert isinstance(bat.opponents["evader_0"], LearnedCopies)
+    assert not isinstance(ref.opponents["evader_0"], LearnedCopies)
+    ref.seed(3)
+    bat.seed(3)
+    o1, o2 = ref.reset(), bat.reset()
+    rng = np.random.default_rng(0)
+    for t in range(60):
+        act = rng.uniform(-1, 1, (4, 2)).astype(np.float32)
+        (o1, r1, d1, _), (o2, r2, d2, _) = ref.step(act), bat.step(act)
+        np.testing.assert_allclose(o1, o2, atol=1e-4, err_msg=f"step {t}")
+        np.testing.assert_array_equal(d1, d2)
+
+
+def test_batch_checks_the_layout_once_and_keeps_memory_models_per_copy(tmp_path):
+    from agents.envs import BatchedPursuitEnv
+    from agents.envs.opponents import PerCopy
+
+    kw = dict(learner="pursuer_0", opponents="LearnedPolicy", map="open", max_cycles=40)
+    with pytest.raises(ValueError, match=r"max_cycles 300 in training, 40 here"):
+        BatchedPursuitEnv(2, opponent_kwargs={"path": str(SHIPPED), "batch": True}, **kw)
+    env = BatchedPursuitEnv(
+        2, opponent_kwargs={"path": str(SHIPPED), "batch": True}, **{**kw, "max_cycles": 300}
+    )
+    assert not isinstance(env.opponents["evader_0"], PerCopy)
+    stacked = agents.LearnedPolicy(shipped_copy(tmp_path, shipped_config() | {"frame_stack": 2}))
+    stacked.batch = True
+    assert stacked.batch_player(env.sim, "evader_0") is None  # a frame stack: per copy
+    with pytest.raises(ValueError, match="batch must be True or False"):
+        agents.LearnedPolicy(SHIPPED, batch="yes")
