@@ -363,6 +363,7 @@ def test_batch_plays_every_copy_in_one_pass_as_the_per_copy_policies_do(determin
     for t in range(60):
         act = rng.uniform(-1, 1, (4, 2)).astype(np.float32)
         (o1, r1, d1, _), (o2, r2, d2, _) = ref.step(act), bat.step(act)
+        np.testing.assert_allclose(r1, r2, atol=1e-4)
         np.testing.assert_allclose(o1, o2, atol=1e-4, err_msg=f"step {t}")
         np.testing.assert_array_equal(d1, d2)
 
