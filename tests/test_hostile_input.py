@@ -19,14 +19,19 @@ targets, the maze's late size check); the package was fixed and they pass.
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import re
 import tracemalloc
 import types
 from decimal import Decimal
+from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import agents
 from pursuit_env import Polygon, Workspace, pursuit_evasion_v0
@@ -531,3 +536,69 @@ def test_absurd_maze_fails_fast_without_allocating():
     exc, peak = peak_bytes(lambda: make_map("maze", size=1e4, cell_size=1.0, n_cells=120))
     assert isinstance(exc, ValueError) and "exceeds the limit" in str(exc), repr(exc)
     assert peak < 1_000_000, peak
+
+
+# ------------------------------------------------------------------ layouts
+
+#: The shipped evader's training layout (models/evader_ppo.json): 1v1, 8 rays of 8 m, no
+#: field features, 300 steps. Every layout key is drawn below, most often at this value.
+SHIPPED_LAYOUT = {
+    "n_pursuers": 1,
+    "n_evaders": 1,
+    "n_rays": 8,
+    "ray_range": 8.0,
+    "observe_field": False,
+    "max_cycles": 300,
+}
+_LEARNED: list = []  # the shipped model, loaded once for every example
+
+
+def shipped_evader():
+    if not _LEARNED:
+        path = Path(__file__).resolve().parents[1] / "models" / "evader_ppo.zip"
+        _LEARNED.append(agents.LearnedPolicy(path))
+    return _LEARNED[0]
+
+
+def _layouts():
+    def near(key, others):  # the training's value half of the time, so few keys differ
+        return st.one_of(st.just(SHIPPED_LAYOUT[key]), others)
+
+    return st.fixed_dictionaries(
+        {
+            "n_pursuers": near("n_pursuers", st.integers(1, 3)),
+            "n_evaders": near("n_evaders", st.integers(1, 2)),
+            "n_rays": near("n_rays", st.integers(0, 12)),
+            "ray_range": near("ray_range", st.sampled_from([0.5, 4.0, 7.999, 12.0])),
+            "observe_field": near("observe_field", st.booleans()),
+            "max_cycles": near("max_cycles", st.integers(1, 600)),
+        }
+    )
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("stable_baselines3") is None, reason="needs the train extra"
+)
+@settings(max_examples=30, deadline=None, derandomize=True, database=None)
+@given(layout=_layouts())
+def test_a_learned_policy_refuses_every_other_layout_naming_exactly_the_keys(layout):
+    """Whatever mix of layout keys differs from the model's training (the observation's
+    shape often the same, as with ``n_rays=5, observe_field=True``), ``reset`` refuses with
+    one line naming each differing key with both values, and no other key; the training's
+    layout plays."""
+    pol = shipped_evader()
+    env = pursuit_evasion_v0.parallel_env(map="open", **layout)
+    env.reset(seed=0)
+    differ = {k: v for k, v in layout.items() if v != SHIPPED_LAYOUT[k]}
+    if not differ:
+        pol.reset(env, "evader_0")
+        return
+    with pytest.raises(ValueError, match="another observation layout") as info:
+        pol.reset(env, "evader_0")
+    msg = str(info.value)
+    assert "\n" not in msg and "check_layout=False" in msg, msg
+    for key in SHIPPED_LAYOUT:
+        named = re.search(rf"\b{key} \S+ in training, \S+ here", msg)
+        assert (named is not None) == (key in differ), (key, msg)
+        if key in differ:
+            assert f"{key} {SHIPPED_LAYOUT[key]!r} in training, {layout[key]!r} here" in msg

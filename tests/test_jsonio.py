@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pursuit_env import jsonio
 
@@ -72,3 +74,105 @@ def test_writers_of_one_path_use_separate_temporaries(tmp_path, monkeypatch):
         jsonio.write_json(target, {"a": 2})
     assert strict_loads(target.read_text()) == {"a": 1}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.json"]
+
+
+# --- properties: any data, standard JSON, nothing lost ---------------------------------------
+
+_KEYS = st.text(alphabet="ab_reason", min_size=1, max_size=8)  # "a" and "a_reason" collide
+_FLOATS = st.floats(allow_nan=True, allow_infinity=True)
+_LEAVES = st.one_of(
+    _FLOATS,
+    _FLOATS.map(np.float64),
+    st.floats(allow_nan=True, allow_infinity=True, width=32).map(np.float32),
+    st.integers(-(2**70), 2**70),
+    st.integers(-(2**31), 2**31).map(np.int64),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=5),
+    st.lists(_FLOATS, max_size=4).map(lambda v: np.array(v, dtype=float)),
+)
+_DATA = st.recursive(
+    _LEAVES,
+    lambda kids: st.lists(kids, max_size=4) | st.dictionaries(_KEYS, kids, max_size=4),
+    max_leaves=20,
+)
+
+
+def _nonfinite(x) -> bool:
+    return isinstance(x, float | np.floating) and not math.isfinite(x)
+
+
+def _holds_nonfinite(x) -> bool:
+    if isinstance(x, np.ndarray):
+        x = x.tolist()
+    return isinstance(x, list) and any(_nonfinite(v) or _holds_nonfinite(v) for v in x)
+
+
+def _expected(x):
+    """The documented output: non-finite -> None, a reason beside each key that held one
+    (or a list holding one) unless the data carries it, everything else unchanged."""
+    if isinstance(x, dict):
+        out = {k: _expected(v) for k, v in x.items()}
+        for k, v in x.items():
+            if (_nonfinite(v) or _holds_nonfinite(v)) and f"{k}_reason" not in x:
+                out[f"{k}_reason"] = out.get(f"{k}_reason")  # a string; checked below
+        return out
+    if isinstance(x, np.ndarray):
+        return _expected(x.tolist())
+    if isinstance(x, list):
+        return [_expected(v) for v in x]
+    if _nonfinite(x):
+        return None
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def _same(got, want, data) -> None:
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and set(got) == set(want), (got, want)
+        for k, w in want.items():
+            if k not in data:  # a reason the writer added
+                assert isinstance(got[k], str) and got[k], (k, got)
+            else:
+                _same(got[k], w, data[k])
+    elif isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), (got, want)
+        inner = data.tolist() if isinstance(data, np.ndarray) else data
+        for g, w, d in zip(got, want, inner, strict=True):
+            _same(g, w, d)
+    elif isinstance(want, float):
+        assert isinstance(got, float) and got == want, (got, want)  # every finite bit kept
+    else:
+        assert got == want and type(got) is type(want), (got, want)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(data=st.dictionaries(_KEYS, _DATA, max_size=5))
+def test_any_data_is_written_as_standard_json_losing_nothing(tmp_path_factory, data):
+    """Whatever the data holds (NaN, +-inf, numpy scalars and arrays, nested lists and
+    dicts, keys that collide with the reasons' names), the file parses with non-standard
+    constants refused, finite numbers round-trip exactly, and each null has its reason."""
+    path = jsonio.write_json(tmp_path_factory.mktemp("j") / "x.json", data)
+    got = strict_loads(path.read_text())
+    _same(got, _expected(data), data)
+    assert strict_loads(jsonio.dumps(data)) == got
+
+
+@pytest.mark.parametrize("interrupt", [KeyboardInterrupt, SystemExit])
+def test_an_interrupted_write_keeps_the_old_file_and_leaves_no_temporary(
+    tmp_path, monkeypatch, interrupt
+):
+    """Ctrl-C (or an exit) between writing and renaming: the old file stays whole."""
+    target = jsonio.write_json(tmp_path / "model.json", {"steps": 1})
+    real = jsonio.os.replace
+
+    def interrupted(*args, **kwargs):
+        raise interrupt()
+
+    monkeypatch.setattr(jsonio.os, "replace", interrupted)
+    with pytest.raises(interrupt):
+        jsonio.write_json(target, {"steps": 2, "loss": math.nan})
+    monkeypatch.setattr(jsonio.os, "replace", real)
+    assert strict_loads(target.read_text()) == {"steps": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.json"]
