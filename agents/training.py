@@ -9,7 +9,8 @@ Gymnasium ids (``PursuitEnv/Evade-v0``, ...):
   :func:`wrap_venv` (``VecNormalize`` and ``VecFrameStack`` over either),
   :func:`close_quietly`; and :func:`json_kwargs` (the keywords for ``gymnasium.make`` of a
   command line's JSON arguments);
-- the algorithm: :func:`make_model` (PPO, SAC or sb3-contrib's ``RecurrentPPO``);
+- the algorithm: :func:`make_model` (PPO, SAC or sb3-contrib's ``RecurrentPPO``) and
+  :func:`init_from` (a warm start from a saved model's weights and statistics);
 - the callbacks: :class:`TimeBudget` (a wall-clock budget; counts episodes and captures,
   see :func:`agents.model_config.capture_rule`), :class:`SeededEval` (evaluation on the same episodes every
   time), :class:`Checkpoints` and :class:`SaveBest` (each model saved with its JSON);
@@ -66,6 +67,7 @@ __all__ = [
     "deferred_interrupt",
     "describe_env",
     "first_opponent",
+    "init_from",
     "json_kwargs",
     "make_env",
     "make_model",
@@ -397,6 +399,61 @@ def make_model(
         kw["log_std_init"] = float(hyper["log_std_init"])
     policy = "MlpLstmPolicy" if algo == "recurrent_ppo" else "MlpPolicy"
     return cls(policy, venv, **pick, policy_kwargs=kw, **common)
+
+
+def init_from(model: Any, path: str | Path) -> dict[str, Any]:
+    """Start ``model`` from a saved model's weights (a warm start: a previous generation of
+    co-training, a checkpoint), and from its ``VecNormalize`` statistics when both runs
+    normalise.
+
+    Parameters
+    ----------
+    model : SB3 model
+        The new run's model, built on its training envs.
+    path : str or Path
+        A saved ``.zip`` of the same algorithm, network and observation layout.
+
+    Returns
+    -------
+    dict
+        What the run's JSON records: ``from`` (the path) and ``normalization`` (whether the
+        statistics were carried over).
+
+    Raises
+    ------
+    ValueError
+        Another algorithm, or a network that does not fit (another layer size or
+        observation shape), naming the path.
+    """
+    import pickle
+
+    import torch as th
+
+    from .learned import load_model
+    from .model_config import _vec_normalize, read_config
+
+    old, algo = load_model(path)
+    if type(old) is not type(model):
+        raise ValueError(
+            f"--init-from {path}: a {type(old).__name__} model, not the run's {type(model).__name__}"
+        )
+    try:
+        with th.no_grad():
+            model.policy.load_state_dict(old.policy.state_dict())
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()
+        raise ValueError(
+            f"--init-from {path}: its network does not fit this run's ({first[-1].strip()}); "
+            "give the same --net-arch and observation settings"
+        ) from None
+    carried = False
+    vn, name = _vec_normalize(model), read_config(path).get("vecnormalize")
+    if vn is not None and name:
+        with open(Path(path).parent / str(name), "rb") as fh:
+            saved = pickle.load(fh)  # noqa: S301 - written by a training run, as the zip
+        vn.obs_rms, vn.ret_rms = saved.obs_rms, saved.ret_rms
+        carried = True
+    return {"from": str(path), "normalization": carried}
 
 
 def check_run_dir(run_dir: Path) -> None:

@@ -62,6 +62,7 @@ from agents.training import (
     deferred_interrupt,
     describe_env,
     first_opponent,
+    init_from,
     json_kwargs,
     make_callbacks,
     make_env,
@@ -176,6 +177,10 @@ class Args:
         None,
         help="behaviour-clone this scripted policy spec NAME[:k=v,...] of agents (e.g. WavePursuer, HarmonicEvader) in the learner's seat before RL (ppo, sac)",
     )
+    init_from: str | None = arg(
+        None,
+        help="start from a saved model's weights (and VecNormalize statistics): the same --algo, --net-arch and observation layout (a previous generation, a checkpoint)",
+    )
     bc_steps: int = arg(20_000, help="--bc-from: env steps of the scripted policy to clone")
     bc_epochs: int = arg(10, help="--bc-from: epochs of the supervised loop")
     buffer_size: int = arg(100_000, help="SAC: replay buffer size")
@@ -242,6 +247,10 @@ def check_args(args: Args) -> None:
         algo_class(args.algo)  # recurrent_ppo: sb3-contrib installed?
     except ImportError as e:
         raise UsageError(f"--algo {e}") from None
+    if args.init_from is not None and args.bc_from is not None:
+        raise UsageError("--init-from and --bc-from are two warm starts; give one")
+    if args.init_from is not None and not Path(args.init_from).is_file():
+        raise UsageError(f"--init-from: no saved model at {args.init_from!r}")
     if args.bc_from is not None and args.algo not in ("ppo", "sac"):
         raise UsageError(f"--bc-from clones into a ppo or sac policy, not --algo {args.algo}")
     if args.algo == "sac" and args.normalize and args.frame_stack > 1:  # SB3 would fail later
@@ -444,6 +453,7 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
             "observation_shape": probe["observation_shape"],
             "frame_stack": args.frame_stack,
             "bc": None,
+            "init_from": None,
             "args": dataclasses.asdict(args),
             "command": "python scripts/train_evader.py "
             + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])),
@@ -465,6 +475,12 @@ def train(setup: Setup, venv: VecEnv, eval_env: VecEnv) -> int:
         lstm_hidden_size=args.lstm_hidden_size, seed=args.seed, device=args.device,
         tensorboard_log=tensorboard_dir(args.tensorboard_log), verbose=args.verbose,
     )  # fmt: skip
+    if args.init_from is not None:
+        try:
+            record.settings["init_from"] = init_from(model, args.init_from)
+        except ValueError as e:
+            print(f"train_evader.py: error: {one_line(e)}", file=sys.stderr)
+            return EXIT_USAGE
     if args.bc_from is not None:  # the training env's settings and seeds, not the evaluation's
         print(f"cloning {args.bc_from} for {args.bc_steps} steps", flush=True)
         bc = warm_start(

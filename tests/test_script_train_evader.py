@@ -199,6 +199,35 @@ def test_grouped_settings_are_checked_before_anything_is_made(tmp_path, capsys, 
     assert not (tmp_path / "out").exists()
 
 
+def test_init_from_starts_from_a_saved_models_weights(ppo_run, tmp_path, capsys):
+    """--init-from: the run records where it started; zero steps of training leave the saved
+    weights as they were; another network or a missing file is one line, exit 2."""
+    import torch as th
+    from stable_baselines3 import PPO
+
+    argv = [
+        "--env-kwargs", OPEN, "--total-timesteps", "1", "--n-steps", "2", "--n-envs", "1",
+        "--eval-freq", "0", "--checkpoint-freq", "0", "--out-dir", str(tmp_path),
+        "--no-progress-bar", "--learning-rate", "1e-12", "--n-epochs", "1", "--batch-size", "2",
+    ]  # fmt: skip
+    src = ppo_run / "model.zip"
+    assert train([*argv, "--run-name", "w", "--init-from", str(src)]) == 0
+    cfg = json.loads((tmp_path / "w" / "model.json").read_text())
+    assert cfg["init_from"] == {"from": str(src), "normalization": False}
+    a, b = (
+        PPO.load(src).policy.state_dict(),
+        PPO.load(tmp_path / "w" / "model.zip").policy.state_dict(),
+    )
+    for k in a:  # lr 1e-12: Adam's first step moves a weight by about lr
+        assert th.allclose(a[k], b[k], atol=1e-9), k
+    assert train([*argv, "--run-name", "x", "--init-from", str(src), "--net-arch", "8"]) == 2
+    assert "--init-from" in capsys.readouterr().err and not (tmp_path / "x").exists()
+    assert train([*argv, "--init-from", str(tmp_path / "none.zip")]) == 2
+    assert "no saved model" in capsys.readouterr().err
+    assert train([*argv, "--init-from", str(src), "--bc-from", "HarmonicEvader"]) == 2
+    assert "give one" in capsys.readouterr().err
+
+
 def test_sac_smoke_and_algorithm_detection_without_config(tmp_path):
     argv = [
         "--algo", "sac", "--env-kwargs", OPEN, "--total-timesteps", "300",
