@@ -20,6 +20,7 @@ from pursuit_env.analysis import (
     late_mean_distance,
     lock_fraction,
     max_distance_after_closing,
+    newcombe_interval,
     paired_contrast,
     path_curvature,
     post_closing_quantile,
@@ -134,6 +135,17 @@ def test_wilson_interval():
     lo, hi = wilson_interval(5, 10)
     assert lo == pytest.approx(0.237, abs=1e-3) and hi == pytest.approx(0.763, abs=1e-3)
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_newcombe_interval_matches_the_papers_example_and_its_edges():
+    """Newcombe (1998), example (a): 56/70 - 48/80, method 10: [0.0524, 0.3339]."""
+    lo, hi = newcombe_interval(56, 70, 48, 80)
+    assert lo == pytest.approx(0.0524, abs=1e-4) and hi == pytest.approx(0.3339, abs=1e-4)
+    lo, hi = newcombe_interval(48, 80, 56, 70)  # the other way round: mirrored
+    assert lo == pytest.approx(-0.3339, abs=1e-4) and hi == pytest.approx(-0.0524, abs=1e-4)
+    lo, hi = newcombe_interval(10, 10, 0, 10)
+    assert -1 <= lo < 1 and hi == 1.0
+    assert all(math.isnan(v) for v in newcombe_interval(1, 0, 1, 5))
 
 
 def test_bootstrap_mean_ci_drops_undefined_values_and_repeats():

@@ -29,6 +29,7 @@ from .stats import (
     format_contrast,
     format_mean_ci,
     format_rate,
+    newcombe_interval,
     paired_contrast,
     wilson_interval,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "format_contrast",
     "format_mean_ci",
     "format_rate",
+    "newcombe_interval",
     "fraction_within",
     "late_evader_spread",
     "late_mean_distance",

@@ -1,7 +1,7 @@
 """Small statistics for experiment reports: binomial and bootstrap confidence intervals.
 
 The benchmark and the paper's reproduction report a capture rate ``k / n`` with its Wilson
-score interval, and a mean over seeds with a percentile-bootstrap interval; both are 95%
+score interval (a difference of two rates with Newcombe's, :func:`newcombe_interval`), and a mean over seeds with a percentile-bootstrap interval; both are 95%
 intervals and are printed the same way by :func:`format_rate` and :func:`format_mean_ci`.
 Two policies played on the same seeds are compared by :func:`paired_contrast`: the mean
 per-seed difference with a paired-bootstrap interval and a Wilcoxon signed-rank test.
@@ -21,6 +21,7 @@ __all__ = [
     "format_contrast",
     "format_mean_ci",
     "format_rate",
+    "newcombe_interval",
     "paired_contrast",
     "wilson_interval",
 ]
@@ -48,6 +49,38 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
     return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def newcombe_interval(k1: int, n1: int, k2: int, n2: int, z: float = 1.96) -> tuple[float, float]:
+    """Newcombe's hybrid score interval of a difference of two independent proportions,
+    ``k1 / n1 - k2 / n2`` (his method 10: the two Wilson intervals combined).
+
+    Parameters
+    ----------
+    k1, n1, k2, n2 : int
+        Successes and trials of each sample; an empty sample gives ``(nan, nan)``.
+    z : float
+        The normal quantile of the interval's level (1.96: 95%).
+
+    Returns
+    -------
+    (float, float)
+        The interval's bounds, within ``[-1, 1]``.
+
+    References
+    ----------
+    R. G. Newcombe, "Interval estimation for the difference between independent
+    proportions: comparison of eleven methods", Statistics in Medicine 17 (1998) 873-890.
+    """
+    if n1 == 0 or n2 == 0:
+        return (math.nan, math.nan)
+    p1, p2 = k1 / n1, k2 / n2
+    l1, u1 = wilson_interval(k1, n1, z)
+    l2, u2 = wilson_interval(k2, n2, z)
+    d = p1 - p2
+    lo = d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2)
+    hi = d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2)
+    return (max(-1.0, lo), min(1.0, hi))
 
 
 def bootstrap_mean_ci(
