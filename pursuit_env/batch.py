@@ -95,7 +95,8 @@ class BatchedCopies:
         self._every.setflags(write=False)
         self.gone = np.zeros((B, n), dtype=bool)
         self._d_nearest = np.zeros((B, self.config.n_evaders))
-        size = observation_size(n, self.config.n_rays, self.config.observe_field)
+        cfg = self.config
+        size = observation_size(n, cfg.n_rays, cfg.observe_field, cfg.observe_last_seen)
         self.obs = np.zeros((B, n, size), np.float32)
         self.observation_space = box(self.obs.shape[-1])
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)

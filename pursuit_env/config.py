@@ -16,6 +16,9 @@ from .workspace import Workspace
 __all__ = ["EnvConfig", "agent_ids"]
 
 RENDER_MODES = ("human", "rgb_array")
+#: The values of ``visibility``: everyone sees everyone (the paper's full information), or
+#: only along a segment clear of clutter (:func:`pursuit_env.regions.line_of_sight`).
+VISIBILITY = ("full", "line_of_sight")
 
 
 def agent_ids(n_pursuers: int, n_evaders: int) -> tuple[str, ...]:
@@ -102,6 +105,16 @@ class EnvConfig:
     #: Add 3 observation entries: the descent direction of the harmonic potential whose
     #: sinks are the agent's opponents (the way round clutter), and a reachable flag.
     observe_field: bool = False
+    #: Who sees whom (:mod:`pursuit_env.sensing`): ``"full"`` (everyone, through walls) or
+    #: ``"line_of_sight"`` (only along a segment clear of clutter). An agent not seen has
+    #: a slot of zeros in the observation; its present flag means "seen now".
+    visibility: str = "full"
+    #: ``None`` (unlimited) or metres: agents farther away are not seen. Combines with
+    #: ``visibility``.
+    sensing_radius: float | None = None
+    #: Add ``3 N`` observation entries: per agent, where it was last seen relative to the
+    #: observer and the time since (memory, for policies without one).
+    observe_last_seen: bool = False
     #: Evader reward per second alive (pursuers get minus the team total / n_pursuers).
     reward_alive: float = 1.0
     #: Evader penalty when captured.
@@ -148,6 +161,20 @@ class EnvConfig:
             "ray_range",
             at_most("ray_range", positive("ray_range", self.ray_range), MAX_RANGE, "metres"),
         )
+        if not isinstance(self.visibility, str) or self.visibility not in VISIBILITY:
+            raise ValueError(
+                f"visibility must be one of {list(VISIBILITY)}, got {self.visibility!r}"
+            )
+        if self.sensing_radius is not None:
+            try:
+                set_("sensing_radius", positive("sensing_radius", self.sensing_radius))
+            except ValueError:
+                raise ValueError(
+                    "sensing_radius must be None (unlimited) or a finite number of metres "
+                    f"> 0, got {self.sensing_radius!r}"
+                ) from None
+        if not isinstance(self.observe_last_seen, bool):
+            raise ValueError(f"observe_last_seen must be a bool, got {self.observe_last_seen!r}")
         for key in ("reward_alive", "capture_penalty", "distance_shaping"):
             bounded = at_most(
                 key, non_negative(key, getattr(self, key)), MAX_REWARD, "keeps rewards finite"
@@ -163,6 +190,11 @@ class EnvConfig:
     @property
     def agent_ids(self) -> tuple[str, ...]:
         return agent_ids(self.n_pursuers, self.n_evaders)
+
+    @property
+    def partial(self) -> bool:
+        """Whether some agents may not see others (line of sight, or a sensing radius)."""
+        return self.visibility != "full" or self.sensing_radius is not None
 
     @property
     def speeds(self) -> tuple[float, ...]:

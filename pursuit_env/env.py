@@ -102,7 +102,9 @@ class PursuitEvasionEnv(ParallelEnv):
         self.agents: list[str] = []
         self._row = {a: i for i, a in enumerate(self.possible_agents)}
         n = len(self.possible_agents)
-        self._obs_space = box(observation_size(n, self.config.n_rays, self.config.observe_field))
+        cfg = self.config
+        size = observation_size(n, cfg.n_rays, cfg.observe_field, cfg.observe_last_seen)
+        self._obs_space = box(size)
         self._act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.state_space = box(state_size(n))
         self._rays = RayCaster(self.sim, self.config.n_rays, self.config.ray_range)

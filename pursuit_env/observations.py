@@ -16,8 +16,10 @@ entries                  size   content (every entry within [-1, 1])
 ``SLOTS + SLOT_SIZE j``  5      agent ``j`` (in ``possible_agents`` order): relative
                                 position / map diagonal (``SLOT_POSITION``, 2),
                                 relative velocity / (2 v_ref) (``SLOT_VELOCITY``, 2),
-                                present flag (``SLOT_PRESENT``, 1); all zero for
-                                ``j = i`` and for agents no longer active
+                                present flag (``SLOT_PRESENT``, 1): 1 when ``j`` is
+                                seen now; all zero for ``j = i``, for agents no longer
+                                active and for agents not seen (``visibility``,
+                                ``sensing_radius``: :mod:`pursuit_env.sensing`)
 ``layout.rays``          K      range to clutter along ray ``k`` (angle ``2 pi k / K``
                                 from +x), / ``ray_range``, in [0, 1]
 ``layout.field``         3      only with ``observe_field=True``: the unit direction of
@@ -26,7 +28,17 @@ entries                  size   content (every entry within [-1, 1])
                                 first step of the shortest way round clutter to them
                                 (``FIELD_DIRECTION``, 2), and 1 if an opponent is
                                 reachable (``FIELD_REACHABLE``, 1)
+``layout.last_seen``     3 N    only with ``observe_last_seen=True``, per agent ``j``
+                                (``LAST_SEEN_SIZE`` entries each): where ``j`` was when
+                                last seen, relative to the observer's position now, /
+                                map diagonal (``LAST_SEEN_POSITION``, 2), and the time
+                                since, / ``(max_cycles dt)`` (``LAST_SEEN_AGE``, 1; 0:
+                                seen now); ``0, 0, 1`` for an agent never seen or no
+                                longer active, zeros for ``j = i``
 =======================  =====  =====================================================
+
+``env.state()`` (:func:`state`) is the full global state whatever the visibility, for
+centralised critics.
 
 The compiled kernels (:func:`cast_rays`, :func:`observe`) take their arrays in bundles,
 unpacked by position (:class:`RayFan`, :class:`Obstacles`, :class:`ObservationScales`,
@@ -55,6 +67,9 @@ __all__ = [
     "FIELD_DIRECTION",
     "FIELD_REACHABLE",
     "FIELD_SIZE",
+    "LAST_SEEN_AGE",
+    "LAST_SEEN_POSITION",
+    "LAST_SEEN_SIZE",
     "POSITION",
     "SLOTS",
     "SLOT_POSITION",
@@ -87,16 +102,22 @@ SLOT_POSITION, SLOT_VELOCITY, SLOT_PRESENT = 0, 2, 4
 #: Entries of the field features, and within them: descent direction (2), reachable (1).
 FIELD_SIZE = 3
 FIELD_DIRECTION, FIELD_REACHABLE = 0, 2
+#: Entries of the memory per agent (``observe_last_seen``), and within them: last seen
+#: relative position (2), time since (1).
+LAST_SEEN_SIZE = 3
+LAST_SEEN_POSITION, LAST_SEEN_AGE = 0, 2
 
 
 @dataclass(frozen=True)
 class ObservationLayout:
     """Where the entries of an observation lie, for ``n_agents`` agents and ``n_rays`` rays
-    (with ``field``: the field features after the rays); see the module's table."""
+    (with ``field``: the field features after the rays; with ``last_seen``: the memory
+    after those); see the module's table."""
 
     n_agents: int
     n_rays: int
     field: bool = False
+    last_seen: bool = False
 
     def slot(self, j: int) -> slice:
         """The ``SLOT_SIZE`` entries of agent ``j``."""
@@ -115,14 +136,28 @@ class ObservationLayout:
         return slice(start, start + (FIELD_SIZE if self.field else 0))
 
     @property
+    def memory(self) -> slice:
+        """The ``LAST_SEEN_SIZE n_agents`` memory entries (empty without ``last_seen``)."""
+        start = self.field_features.stop
+        return slice(start, start + (LAST_SEEN_SIZE * self.n_agents if self.last_seen else 0))
+
+    def memory_of(self, j: int) -> slice:
+        """The ``LAST_SEEN_SIZE`` memory entries of agent ``j`` (needs ``last_seen``)."""
+        start = self.memory.start + LAST_SEEN_SIZE * j
+        return slice(start, start + LAST_SEEN_SIZE)
+
+    @property
     def size(self) -> int:
-        return observation_size(self.n_agents, self.n_rays, self.field)
+        return observation_size(self.n_agents, self.n_rays, self.field, self.last_seen)
 
 
-def observation_size(n_agents: int, n_rays: int, field: bool = False) -> int:
+def observation_size(
+    n_agents: int, n_rays: int, field: bool = False, last_seen: bool = False
+) -> int:
     """Length of one observation (:attr:`ObservationLayout.size`, without making one: the
     env asks at every step)."""
-    return SLOTS + SLOT_SIZE * n_agents + n_rays + (FIELD_SIZE if field else 0)
+    size = SLOTS + SLOT_SIZE * n_agents + n_rays + (FIELD_SIZE if field else 0)
+    return size + (LAST_SEEN_SIZE * n_agents if last_seen else 0)
 
 
 def box(size: int) -> spaces.Box:
@@ -192,11 +227,12 @@ def cast_rays(pos, fan, grid, out):
 
 
 @numba.njit(cache=True, nogil=True)
-def observe(state, scales, fan, grid, out):
+def observe(state, visible, scales, fan, grid, out):
     """Observations ``(B, N, >= SLOTS + SLOT_SIZE N + K)`` of every agent of every copy.
 
-    ``state`` is an :class:`~pursuit_env.motion.AgentStates`, the rays those of ``fan``
-    over ``grid`` (:func:`cast_rays`); the entries follow the module's table, clipped to
+    ``state`` is an :class:`~pursuit_env.motion.AgentStates`, ``visible`` ``(B, N, N)``
+    who sees whom (:mod:`pursuit_env.sensing`; all True under full visibility), the rays
+    those of ``fan`` over ``grid`` (:func:`cast_rays`); the entries follow the module's table, clipped to
     [-1, 1] in float64 and then stored in ``out`` (float64, or float32: rounding after the
     clip, as ``astype`` would, since -1 and 1 are exact in both). Entries past the rays
     are left 0.
@@ -222,7 +258,7 @@ def observe(state, scales, fan, grid, out):
             o[TEAM] = 1.0 if i < n_pursuers else -1.0
             o[TIME_LEFT] = time_left
             for j in range(N):
-                if j == i or not active[b, j]:
+                if j == i or not active[b, j] or not visible[b, i, j]:
                     continue
                 slot = SLOTS + SLOT_SIZE * j
                 o[slot + SLOT_POSITION] = (pos[b, j, 0] - pos[b, i, 0]) / diag
@@ -236,6 +272,32 @@ def observe(state, scales, fan, grid, out):
                 o[q] = min(max(o[q], -1.0), 1.0)
             for q in range(o.size):
                 out[b, i, q] = o[q]
+
+
+@numba.njit(cache=True, nogil=True)
+def remembered(pos, active, last_seen, seen_step, step_count, scales, diag, first, out):
+    """The memory entries (``observe_last_seen``) of every agent of every copy, written to
+    ``out[b, i, first:first + LAST_SEEN_SIZE N]`` (see the module's table).
+
+    ``last_seen`` ``(B, N, N, 2)`` and ``seen_step`` ``(B, N, N)`` are the sim's memory
+    (:func:`pursuit_env.sensing.sense`), ``scales`` an :class:`ObservationScales`.
+    """
+    _, _, dt, horizon = scales
+    B, N = pos.shape[0], pos.shape[1]
+    for b in range(B):
+        for i in range(N):
+            for j in range(N):
+                q = first + LAST_SEEN_SIZE * j
+                x, y, age = 0.0, 0.0, 1.0
+                if j == i:
+                    age = 0.0
+                elif active[b, j] and seen_step[b, i, j] >= 0:
+                    x = (last_seen[b, i, j, 0] - pos[b, i, 0]) / diag
+                    y = (last_seen[b, i, j, 1] - pos[b, i, 1]) / diag
+                    age = (step_count[b] - seen_step[b, i, j]) * dt / horizon
+                out[b, i, q + LAST_SEEN_POSITION] = min(max(x, -1.0), 1.0)
+                out[b, i, q + LAST_SEEN_POSITION + 1] = min(max(y, -1.0), 1.0)
+                out[b, i, q + LAST_SEEN_AGE] = min(max(age, 0.0), 1.0)
 
 
 # ---------------------------------------------------------------- Python side
@@ -389,26 +451,39 @@ def batch_observations(
         With it, the ``FIELD_SIZE`` field features after the rays, of every copy
         (``field(e)``, clipped to [-1, 1]; ``observe_field=True``).
 
+    With ``observe_last_seen`` in the sim's config the memory entries follow (the
+    sim's sightings, :func:`remembered`). Who is seen is the sim's
+    :attr:`~pursuit_env.sim.PursuitSim.batch_visible`.
+
     Returns
     -------
     (B, N, size + extra) array
-        In [-1, 1]; ``size`` is :func:`observation_size` (with the field, if given).
+        In [-1, 1]; ``size`` is :func:`observation_size` (with the field, if given, and
+        the memory, if configured).
     """
     n = len(sim.agent_ids)
-    size = observation_size(n, rays.n_rays, field is not None) + extra
-    out = np.empty((sim.batch, n, size), dtype=dtype)
+    memory = sim.config.observe_last_seen
+    layout = ObservationLayout(n, rays.n_rays, field is not None, memory)
+    out = np.empty((sim.batch, n, layout.size + extra), dtype=dtype)
     state = (
         sim.batch_positions, sim.batch_velocities, sim.batch_active, sim.batch_captured,
         sim.batch_capture_times, sim.batch_step_count,
     )  # an AgentStates, plain  # fmt: skip
     scales = (sim.n_pursuers, v_ref, sim.config.dt, horizon)  # ObservationScales, plain
-    observe(state, scales, rays.fan, rays.grid, out)
+    observe(state, sim.batch_visible, scales, rays.fan, rays.grid, out)
     if field is not None:
-        features = ObservationLayout(n, rays.n_rays, field=True).field_features
+        features = layout.field_features
         if sim.batch == 1:  # the single env
             out[0, :, features] = np.clip(field(0), -1.0, 1.0)
         else:  # the same numbers, every copy's fields in one compiled call per team
             out[:, :, features] = np.clip(field.batch(), -1.0, 1.0)
+    if memory:
+        ws = sim.workspace
+        remembered(
+            sim.batch_positions, sim.batch_active, sim.batch_last_seen, sim.batch_seen_step,
+            sim.batch_step_count, scales, math.hypot(ws.width, ws.height), layout.memory.start,
+            out,
+        )  # fmt: skip
     return out
 
 

@@ -13,11 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import motion
+from . import motion, regions
 from ._validate import positive_int
 from .config import EnvConfig
 from .maps import make_map
 from .motion import move_and_capture
+from .sensing import no_sightings, sense
 from .workspace import WALL_MARGIN, Workspace
 
 __all__ = ["PursuitSim", "SimView", "build_workspace", "closest_approach", "sink_radius"]
@@ -72,6 +73,14 @@ class SimView:
     speeds: np.ndarray
     active: np.ndarray
     captured: np.ndarray
+    #: ``(N, N)`` bool, ``visible[i, j]``: ``i`` sees ``j`` now (:mod:`pursuit_env.sensing`);
+    #: None when everyone sees everyone (the defaults).
+    visible: np.ndarray | None = None
+    #: ``(N, N, 2)``: where ``i`` last saw ``j`` (NaN: never), and ``(N, N)`` the step of
+    #: that sighting (-1: never); None when no memory is kept (full visibility, no
+    #: ``observe_last_seen``: every active agent is where it is seen).
+    last_seen: np.ndarray | None = None
+    last_seen_step: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_opponents", {})  # a memo of opponents(), not state
@@ -114,6 +123,30 @@ class SimView:
             cache[key] = out
         return out
 
+    def sees(self, agent_id: str) -> np.ndarray:
+        """``(N,)`` bool: the agents ``agent_id`` sees now (active, not itself, visible)."""
+        i = self.index(agent_id)
+        out = self.active.copy() if self.visible is None else self.visible[i] & self.active
+        out[i] = False
+        return out
+
+    def known_opponents(self, agent_id: str) -> np.ndarray:
+        """Where ``agent_id`` last saw each of its active opponents ``(k, 2)``, read-only: the
+        opponents it has seen at least once, in row order (all of them, where they are now,
+        when no memory is kept: full information)."""
+        if self.last_seen is None:
+            return self.opponents(agent_id)
+        key = (agent_id, "known")
+        out = self._opponents.get(key)
+        if out is None:
+            i, n_p = self.index(agent_id), self.n_pursuers
+            rows = np.arange(n_p, len(self.agent_ids)) if i < n_p else np.arange(n_p)
+            rows = rows[self.active[rows] & (self.last_seen_step[i, rows] >= 0)]
+            out = self.last_seen[i, rows].copy()
+            out.setflags(write=False)
+            self._opponents[key] = out
+        return out
+
 
 class PursuitSim:
     """State and dynamics of pursuit-evasion episodes: ``batch`` copies on one map.
@@ -149,6 +182,16 @@ class PursuitSim:
         self.batch_captured = np.zeros((B, self.n_evaders), dtype=bool)
         self.batch_capture_times = np.full((B, self.n_evaders), np.nan)
         self.batch_step_count = np.zeros(B, dtype=np.int64)
+        # Sensing (pursuit_env.sensing): kept only when some agent may not see another,
+        # or the observation asks for the memory; otherwise everyone sees everyone.
+        self.senses = config.partial or config.observe_last_seen
+        self.batch_visible = np.ones((B, n, n), dtype=bool)
+        self.batch_last_seen, self.batch_seen_step = no_sightings(n, B)
+        self._sensing = (
+            regions.free_space(workspace),
+            np.inf if config.sensing_radius is None else float(config.sensing_radius),
+            config.visibility == "line_of_sight",
+        )
         self._every = np.ones(B, dtype=bool)  # run: every copy
         self._every.setflags(write=False)
         # free component with the most cells: where random starts go
@@ -336,6 +379,20 @@ class PursuitSim:
         self.batch_captured[env] = False
         self.batch_capture_times[env] = np.nan
         self.batch_step_count[env] = 0
+        if self.senses:
+            self.batch_last_seen[env] = np.nan
+            self.batch_seen_step[env] = -1
+            only = np.zeros(self.batch, dtype=bool)
+            only[env] = True
+            self._sense(only)
+
+    def _sense(self, run: np.ndarray) -> None:
+        """Who sees whom in the copies with ``run``, and their memory (:func:`sense`)."""
+        space, radius, los = self._sensing
+        sense(
+            self.batch_positions, self.batch_active, self.batch_step_count, run, space,
+            radius, los, self.batch_visible, self.batch_last_seen, self.batch_seen_step,
+        )  # fmt: skip
 
     # ---------------------------------------------------------------- step
 
@@ -372,6 +429,8 @@ class PursuitSim:
         actions = np.ascontiguousarray(actions, dtype=float)
         move_and_capture(state, actions, run, rules, walls, newly)
         self.batch_velocities = vel
+        if self.senses:
+            self._sense(run)
         return newly
 
     # ---------------------------------------------------------------- queries
@@ -416,6 +475,9 @@ class PursuitSim:
             speeds=self.speeds,
             active=ro(self.batch_active[env]),
             captured=ro(self.batch_captured[env]),
+            visible=ro(self.batch_visible[env]) if self.config.partial else None,
+            last_seen=ro(self.batch_last_seen[env]) if self.senses else None,
+            last_seen_step=ro(self.batch_seen_step[env]) if self.senses else None,
             _opponents={},
         )
         return view
