@@ -23,7 +23,27 @@ import numpy as np
 from pursuit_env.motion import finish_action, finish_actions
 from pursuit_env.sim import PursuitSim, SimView
 
-__all__ = ["CopyPlayer", "Policy", "ScriptedPolicy", "as_action", "core_env"]
+__all__ = [
+    "INFORMATION",
+    "CopyPlayer",
+    "Policy",
+    "ScriptedPolicy",
+    "as_action",
+    "check_information",
+    "core_env",
+]
+
+#: What a scripted policy knows of its opponents (``information=``): ``"full"``, the true
+#: state (the paper's assumption 4, the default), or ``"observed"``, only what its agent
+#: has seen (:meth:`pursuit_env.sim.SimView.known_opponents`: the last-seen positions).
+INFORMATION = ("full", "observed")
+
+
+def check_information(value: Any) -> str:
+    """``value`` if it is one of :data:`INFORMATION`, else a ValueError naming the key."""
+    if not isinstance(value, str) or value not in INFORMATION:
+        raise ValueError(f"information must be one of {list(INFORMATION)}, got {value!r}")
+    return value
 
 
 def as_action(policy: object, a: np.ndarray) -> np.ndarray:
@@ -76,6 +96,17 @@ class Policy(ABC):
 
     #: Which team the policy plays: "pursuer", "evader" or "any".
     team = "any"
+    #: What the policy knows of its opponents (:data:`INFORMATION`); the policies that
+    #: take ``information=`` set it per object.
+    information = "full"
+
+    def known_opponents(self, view: SimView) -> np.ndarray:
+        """The opponents' positions ``(k, 2)`` this policy may use: the true ones of the
+        active opponents (``information="full"``), or where its agent last saw each active
+        opponent it has seen (``"observed"``; none before the first sighting)."""
+        if self.information == "observed":
+            return view.known_opponents(self.agent_id)
+        return view.opponents(self.agent_id)
 
     def reset(self, env: Any, agent_id: str, *, rng: np.random.Generator | None = None) -> None:
         """Bind to ``agent_id`` of ``env`` for a new episode (call after ``env.reset``)."""

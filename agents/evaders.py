@@ -43,7 +43,7 @@ from pursuit_env.motion import min_hypot
 from pursuit_env.sim import PursuitSim, SimView, sink_radius
 from pursuit_env.workspace import Workspace
 
-from .base import ScriptedPolicy, as_action
+from .base import ScriptedPolicy, as_action, check_information
 from .controllers import normalise
 
 __all__ = [
@@ -103,7 +103,7 @@ class _PursuerFieldEvader(ScriptedPolicy):
 
         Solved at most once per env step, however often the policy asks within it.
         """
-        pursuers = view.opponents(self.agent_id)
+        pursuers = self.known_opponents(view)
         if len(pursuers) == 0:
             return None
         if self._solved_at != view.step_count:
@@ -128,6 +128,13 @@ class HarmonicEvader(_PursuerFieldEvader):
         walls and out of corners. ``"absorbing"``: ``P = 0`` there (Dirichlet), so the
         descent of eq. 40 also runs towards the nearest wall and can pin the evader to it;
         for the paper's reproduction, whose claims B1 and B3 turn on this choice.
+    information : {"full", "observed"}
+        The pursuers it flees: every one where it is (default, the paper's full
+        information), or where it last saw each pursuer it has seen
+        (:meth:`~agents.base.Policy.known_opponents`; under the env's ``visibility`` and
+        ``sensing_radius``): a pursuer never seen does not count, one out of sight counts
+        where it was last seen. Before its first sighting it stays put. Not batched (one
+        object per copy in the batched envs, the same results).
     """
 
     def __init__(
@@ -136,20 +143,24 @@ class HarmonicEvader(_PursuerFieldEvader):
         safe_distance: float = 4.0,
         screening_length: float | None = None,
         walls: str = "reflecting",
+        information: str = "full",
     ) -> None:
         self.safe_distance = positive("safe_distance", safe_distance)
         super().__init__(
             screening_length=screening_length, default_length=self.safe_distance, walls=walls
         )
+        self.information = check_information(information)
         self.params = {
             "safe_distance": self.safe_distance,
             "screening_length": self.screening_length,
             "walls": self.walls,
         }
+        if self.information != "full":
+            self.params["information"] = self.information
 
     def _decide(self, view: SimView) -> np.ndarray:
         pos = view.positions[self.index]
-        pursuers = view.opponents(self.agent_id)
+        pursuers = self.known_opponents(view)
         if len(pursuers) == 0 or min_hypot(pursuers, pos) >= self.safe_distance:
             return np.zeros(2)
         field = self.pursuer_field(view)
@@ -162,8 +173,8 @@ class HarmonicEvader(_PursuerFieldEvader):
     ) -> HarmonicEvaderCopies | None:
         """The batch hook (:meth:`agents.base.Policy.batch_player`): this evader in every copy
         of ``sim`` (either ``walls``), or None for a subclass that replaces a step it
-        restates. ``threads`` is unused (the solves share the map's Green's cache)."""
-        if not self._batchable(sim, agent_id, HarmonicEvader):
+        restates and for ``information="observed"``. ``threads`` is unused (the solves share the map's Green's cache)."""
+        if not self._batchable(sim, agent_id, HarmonicEvader) or self.information != "full":
             return None
         return HarmonicEvaderCopies(self, sim, agent_id)
 

@@ -59,6 +59,7 @@ from pursuit_env.jsonio import write_json
 from pursuit_env.observations import observation_size
 
 __all__ = [
+    "LAYOUT_DEFAULTS",
     "LAYOUT_KEYS",
     "REASONS",
     "config_path",
@@ -81,8 +82,24 @@ __all__ = [
 #: remaining entry is ``1 - step / max_cycles``). Not in the list, on purpose: the map and
 #: the speeds, which scale positions (by the map's size) and velocities (by the largest
 #: top speed) but are what evaluation varies (other maps, speed-ratio sweeps), and ``dt``,
-#: which cancels out of the time entry.
-LAYOUT_KEYS = ("n_pursuers", "n_evaders", "n_rays", "ray_range", "observe_field", "max_cycles")
+#: which cancels out of the time entry. ``visibility``, ``sensing_radius`` and
+#: ``observe_last_seen`` (issue 20) decide which slots are zeros and whether the memory
+#: entries are there; a JSON written before they existed was trained with their defaults
+#: (:data:`LAYOUT_DEFAULTS`), which :func:`recorded_layout` reads it as.
+LAYOUT_KEYS = (
+    "n_pursuers",
+    "n_evaders",
+    "n_rays",
+    "ray_range",
+    "observe_field",
+    "max_cycles",
+    "visibility",
+    "sensing_radius",
+    "observe_last_seen",
+)
+#: The layout keys a model's JSON may lack because they did not exist when it was
+#: written, and the value every such model was trained with (the env's default).
+LAYOUT_DEFAULTS = {"visibility": "full", "sensing_radius": None, "observe_last_seen": False}
 
 #: Why a non-finite value became null, by key (the training script's arguments, the
 #: behaviour cloning's agreement).
@@ -206,10 +223,16 @@ def recorded_layout(config: Mapping[str, Any]) -> dict[str, Any]:
 
     ``observe_field``, when missing (JSON written before the setting existed), is inferred
     from ``observation_shape``: with the team sizes and ``n_rays`` known, the shape leaves
-    0 (off) or 3 (on) entries for it.
+    0 (off) or 3 (on) entries for it. The partial-observability keys, when missing from
+    a JSON that has an ``env_config``, are their defaults (:data:`LAYOUT_DEFAULTS`): such
+    a model was trained before they existed, with full visibility and no memory, so an
+    env with other settings is refused rather than left unchecked.
     """
     env_config = config.get("env_config") or {}
     layout = {k: env_config[k] for k in LAYOUT_KEYS if k in env_config}
+    if env_config:
+        for k, default in LAYOUT_DEFAULTS.items():
+            layout.setdefault(k, default)
     shape = config.get("observation_shape")
     if "observe_field" not in layout and isinstance(shape, list) and len(shape) == 1:
         try:

@@ -46,7 +46,7 @@ from pursuit_env.fields.base import FieldSample
 from pursuit_env.sim import PursuitSim, SimView, sink_radius
 from pursuit_env.workspace import Workspace
 
-from .base import ScriptedPolicy
+from .base import ScriptedPolicy, check_information
 from .baselines import PurePursuit, ShortestPathPursuer
 from .controllers import (
     check_eta_parameters,
@@ -85,17 +85,34 @@ class FieldPursuer(ScriptedPolicy):
         the pursuer's start).
     target_radius : float, optional
         Radius of the sink discs in metres; default the env's capture radius.
+    information : {"full", "observed"}
+        The sinks: every live evader where it is (default, the paper's full
+        information), or where this pursuer last saw each live evader it has seen
+        (:meth:`~agents.base.Policy.known_opponents`; under the env's ``visibility`` and
+        ``sensing_radius``). Until its first sighting the field is not started and the
+        pursuer stands still; it starts at the first sighting, from rest, and a pursuer
+        that reaches a last-seen position with nothing in sight stays there. Not batched
+        (one object per copy in the batched envs, the same results).
     """
 
     team = "pursuer"
 
-    def __init__(self, *, boundary: str = "dirichlet", target_radius: float | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        boundary: str = "dirichlet",
+        target_radius: float | None = None,
+        information: str = "full",
+    ) -> None:
         if boundary not in ("dirichlet", "neumann"):
             raise ValueError(f"boundary must be 'dirichlet' or 'neumann', got {boundary!r}")
         self.boundary = boundary
         self.target_radius = target_radius
+        self.information = check_information(information)
         self.field: PotentialField | None = None
         self.params = {"boundary": boundary}
+        if self.information != "full":
+            self.params["information"] = self.information
 
     def make_field(self, workspace: Workspace, radius: float) -> PotentialField:
         raise NotImplementedError
@@ -108,7 +125,7 @@ class FieldPursuer(ScriptedPolicy):
     uses_time_derivative = True
 
     def _targets(self, view: SimView) -> np.ndarray:
-        return view.opponents(self.agent_id)
+        return self.known_opponents(view)
 
     def _sink_radius(self, capture_radius: float, cell_size: float) -> float:
         """``target_radius``, else :func:`pursuit_env.sim.sink_radius` of the env."""
@@ -120,15 +137,18 @@ class FieldPursuer(ScriptedPolicy):
         ws = view.workspace
         self.field = self.make_field(ws, self._sink_radius(view.capture_radius, ws.cell_size))
         targets = self._targets(view)
-        start = view.positions[self.index] if self.boundary == "neumann" else None
+        self._start = view.positions[self.index].copy() if self.boundary == "neumann" else None
         self._started = len(targets) > 0
         if self._started:
-            self.field.reset(targets, start=start)
+            self.field.reset(targets, start=self._start)
 
     def _advance(self, view: SimView, elapsed: float) -> None:
         targets = self._targets(view)
         if len(targets) and self._started:  # free points from the simulator
             self.field._step_trusted(elapsed, targets)
+        elif len(targets):  # the first sighting (information="observed"): start the field
+            self._started = True
+            self.field.reset(targets, start=self._start)
 
     def headings(self, sample: FieldSample, chase: np.ndarray | None = None) -> np.ndarray:
         """Eq. 39 on :meth:`direction`: the unit heading at each probed point.
@@ -174,10 +194,11 @@ class FieldPursuer(ScriptedPolicy):
         quasi-stationary harmonic field read without time derivatives (one field
         re-solved for each copy that needs it: :class:`HarmonicPursuerCopies`). Not
         batched: BVP-2 (it pins each copy's own start, a different stencil per copy), and
-        a subclass that replaces a scalar step this batch restates.
+        a subclass that replaces a scalar step this batch restates, and
+        ``information="observed"``.
         """
         self.check_team(agent_id, sim.agent_ids.index(agent_id) < sim.n_pursuers)
-        if self.boundary != "dirichlet":
+        if self.boundary != "dirichlet" or self.information != "full":
             return None
         if any(getattr(type(self), m) is not getattr(FieldPursuer, m) for m in _SCALAR_STEPS):
             return None

@@ -45,11 +45,21 @@ class PursuitEvasionEnv(ParallelEnv):
         ``ValueError``. Motion is clipped to free space: agents slide along walls.
 
     Observation Space
-        ``Box(-1, 1, (6 + 5 N + K [+ 3],), float32)``, the same layout for both teams; see
+        ``Box(-1, 1, (6 + 5 N + K [+ 3] [+ 3 N],), float32)``, the same layout for both teams; see
         :mod:`pursuit_env.observations` for the field-by-field table (own position and
         velocity, team flag, time remaining, every agent's relative position and
         velocity with a present flag, ``K`` obstacle ranges, and with ``observe_field``
         the descent direction of the opponents' harmonic field and a reachable flag).
+
+        Partial observability (:mod:`pursuit_env.sensing`): with
+        ``visibility="line_of_sight"`` another agent is seen only when the segment
+        between the two is clear of clutter, with ``sensing_radius`` only within that
+        many metres (the two combine). An agent not seen has a slot of zeros; its
+        present flag (entry ``10 + 5 j``) means "seen now". ``observe_last_seen=True``
+        appends ``3 N`` entries: per agent, where it was last seen relative to the
+        observer / map diagonal (2) and the time since / ``(max_cycles dt)`` (1; ``0, 0,
+        1`` when never seen). :meth:`state` stays the full global state, for centralised
+        critics; :meth:`view` the true state, with who sees whom in ``visible``.
 
     Rewards
         Zero-sum: an evader earns ``reward_alive`` per second uncaptured and pays
