@@ -1,4 +1,4 @@
-"""Readable numpy twins of the step's compiled rewards and reachability.
+"""Readable numpy twins of the step's compiled rewards, reachability and line of sight.
 
 The kernels of :mod:`~pursuit_env.rewards` and :mod:`~pursuit_env.regions` are the
 implementations; these functions repeat their maths with whole-array numpy, share no
@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from .config import EnvConfig
     from .workspace import Workspace
 
-__all__ = ["component_labels", "reachable", "step_rewards", "summaries"]
+__all__ = ["blocked_run", "component_labels", "reachable", "step_rewards", "summaries"]
 
 
 def step_rewards(
@@ -81,3 +81,23 @@ def summaries(
     c = component_labels(ws, positions)
     no_path = ~(live & (c[:, :, None] == c[:, None, :])).any(axis=-1)
     return nearest, no_path
+
+
+def blocked_run(ws: Workspace, a: np.ndarray, b: np.ndarray, per_cell: int = 64) -> float:
+    """The longest stretch of the segment from ``a`` to ``b`` that lies in clutter, metres,
+    from a dense sampling (``per_cell`` points per cell length; 0.0: every sample free).
+
+    The dense reference of :func:`pursuit_env.regions.line_of_sight`, which samples every
+    quarter cell: a stretch longer than a quarter cell always hides, one shorter (a
+    corner clipped) may not. The estimate is within two sample spacings of the truth.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    length = float(np.hypot(*(b - a)))
+    n = max(2, int(np.ceil(length * per_cell / ws.cell_size)) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    blocked = component_labels(ws, a + t[:, None] * (b - a)) == 0
+    if not blocked.any():
+        return 0.0
+    edges = np.diff(np.concatenate([[0], blocked.astype(int), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return float((stops - starts).max()) * length / (n - 1)

@@ -2,7 +2,8 @@
 
 ``rgb_array`` frames are drawn with numpy alone: the clutter, a heat map of a potential
 (``log10 (C - V)``), the agents as discs (pursuers red, evaders blue, captured evaders
-grey) and their trails. ``human`` mode shows the frames with matplotlib where a display
+grey) and their trails; under partial observability (``visibility``, ``sensing_radius``)
+a white line joins every two agents that see each other. ``human`` mode shows the frames with matplotlib where a display
 exists and warns once (then does nothing) where none does. :func:`save_animation`
 writes frames to GIF (Pillow) or MP4 (imageio with ffmpeg, when installed).
 """
@@ -28,6 +29,7 @@ _WALL = np.array([45, 45, 48], dtype=np.uint8)
 _PURSUER = np.array([230, 50, 40], dtype=np.uint8)
 _EVADER = np.array([40, 120, 255], dtype=np.uint8)
 _CAPTURED = np.array([170, 170, 170], dtype=np.uint8)
+_SIGHT = np.array([255, 255, 255], dtype=np.uint8)
 
 
 def colour_ramp(x: np.ndarray) -> np.ndarray:
@@ -107,6 +109,8 @@ class FrameRenderer:
                         0.8 + 0.7 * fade,
                         (255 - fade * (255 - colour.astype(float))).astype(np.uint8),
                     )
+        if view.visible is not None:  # who sees whom: a line of sight per pair
+            self._sight_lines(img, view)
         radius_px = max(view.capture_radius / ws.cell_size * self.scale, 3.0)
         for i in range(len(view.agent_ids)):
             if i < n_p:
@@ -115,6 +119,22 @@ class FrameRenderer:
                 colour = _CAPTURED if view.captured[i - n_p] else _EVADER
             self._disc(img, view.positions[i], radius_px, colour)
         return img
+
+
+    def _sight_lines(self, img: np.ndarray, view: SimView) -> None:
+        """A line between every two active agents that see each other (``view.visible``)."""
+        n = len(view.agent_ids)
+        h, w = img.shape[:2]
+        for i in range(n):
+            for j in range(i + 1, n):
+                if not (view.visible[i, j] and view.active[i] and view.active[j]):
+                    continue
+                r0, c0 = self._to_px(view.positions[i])
+                r1, c1 = self._to_px(view.positions[j])
+                k = int(max(abs(r1 - r0), abs(c1 - c0))) + 2
+                rr = np.clip(np.rint(np.linspace(r0, r1, k)).astype(int), 0, h - 1)
+                cc = np.clip(np.rint(np.linspace(c0, c1, k)).astype(int), 0, w - 1)
+                img[rr, cc] = _SIGHT
 
 
 class HumanWindow:

@@ -8,8 +8,9 @@ Agent ``i`` sees agent ``j`` (``j != i``, both active) when
   samples it every quarter cell (so a corner clipped over less than a quarter cell may
   be looked past).
 
-Each pair is tested once (``i < j``) and both entries are written, so visibility is
-symmetric by construction. Teammates are agents like any other: they too are seen only
+Each pair is tested once (``i < j``), from the lower of its two points (by ``x``, then
+``y``), and both entries are written, so visibility is symmetric by construction: it
+depends on the two points, not on which agent is where. Teammates are agents like any other: they too are seen only
 when visible.
 
 The memory of a sighting is where ``j`` was the last time ``i`` saw it, and the step of
@@ -73,8 +74,12 @@ def sense(pos, active, step_count, run, space, radius, los, visible, last_seen, 
                 if ok:
                     dx, dy = pos[e, j, 0] - pos[e, i, 0], pos[e, j, 1] - pos[e, i, 1]
                     ok = math.sqrt(dx * dx + dy * dy) <= radius
-                if ok and los:
-                    ok = line_of_sight(pos[e, i], pos[e, j], space)
+                if ok and los:  # from the lower point: the same samples either way round
+                    xi, yi, xj, yj = pos[e, i, 0], pos[e, i, 1], pos[e, j, 0], pos[e, j, 1]
+                    if xi < xj or (xi == xj and yi <= yj):
+                        ok = line_of_sight(pos[e, i], pos[e, j], space)
+                    else:
+                        ok = line_of_sight(pos[e, j], pos[e, i], space)
                 visible[e, i, j] = ok
                 visible[e, j, i] = ok
                 if ok:
