@@ -120,7 +120,6 @@ class FrameRenderer:
             self._disc(img, view.positions[i], radius_px, colour)
         return img
 
-
     def _sight_lines(self, img: np.ndarray, view: SimView) -> None:
         """A line between every two active agents that see each other (``view.visible``)."""
         n = len(view.agent_ids)
