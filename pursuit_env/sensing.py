@@ -1,6 +1,6 @@
 """Who sees whom: line of sight through clutter, a sensing radius, and the memory of sightings.
 
-Agent ``i`` sees agent ``j`` (``j != i``, both active) when
+Agent ``i`` sees agent ``j`` (``j != i``, ``j`` active) when
 
 * ``|p_j - p_i| <= sensing_radius`` (always, with ``sensing_radius=None``), and
 * with ``visibility="line_of_sight"``, the segment from ``p_i`` to ``p_j`` lies in free
@@ -56,10 +56,10 @@ def sense(pos, active, step_count, run, space, radius, los, visible, last_seen, 
     los : bool
         Test line of sight (``visibility="line_of_sight"``).
     visible : (B, N, N) bool array
-        Written: ``visible[e, i, j]``, ``i`` sees ``j`` now (False on the diagonal and
-        for agents that left).
+        Written: ``visible[e, i, j]``, ``j`` is within ``i``'s sight (False on the
+        diagonal); ``i`` sees ``j`` when ``j`` is also active.
     last_seen : (B, N, N, 2) array
-        Updated where seen: ``j``'s position.
+        Updated where ``j`` is active and visible: its position.
     seen_step : (B, N, N) int array
         Updated where seen: ``step_count[e]``.
     """
@@ -70,10 +70,8 @@ def sense(pos, active, step_count, run, space, radius, los, visible, last_seen, 
         for i in range(N):
             visible[e, i, i] = False
             for j in range(i + 1, N):
-                ok = active[e, i] and active[e, j]
-                if ok:
-                    dx, dy = pos[e, j, 0] - pos[e, i, 0], pos[e, j, 1] - pos[e, i, 1]
-                    ok = math.sqrt(dx * dx + dy * dy) <= radius
+                dx, dy = pos[e, j, 0] - pos[e, i, 0], pos[e, j, 1] - pos[e, i, 1]
+                ok = math.sqrt(dx * dx + dy * dy) <= radius
                 if ok and los:  # from the lower point: the same samples either way round
                     xi, yi, xj, yj = pos[e, i, 0], pos[e, i, 1], pos[e, j, 0], pos[e, j, 1]
                     if xi < xj or (xi == xj and yi <= yj):
@@ -82,11 +80,11 @@ def sense(pos, active, step_count, run, space, radius, los, visible, last_seen, 
                         ok = line_of_sight(pos[e, j], pos[e, i], space)
                 visible[e, i, j] = ok
                 visible[e, j, i] = ok
-                if ok:
-                    for k in range(2):
-                        last_seen[e, i, j, k] = pos[e, j, k]
-                        last_seen[e, j, i, k] = pos[e, i, k]
+                if ok and active[e, j]:
+                    last_seen[e, i, j, 0], last_seen[e, i, j, 1] = pos[e, j, 0], pos[e, j, 1]
                     seen_step[e, i, j] = step_count[e]
+                if ok and active[e, i]:
+                    last_seen[e, j, i, 0], last_seen[e, j, i, 1] = pos[e, i, 0], pos[e, i, 1]
                     seen_step[e, j, i] = step_count[e]
 
 

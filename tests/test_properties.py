@@ -14,7 +14,11 @@ actions, including norms far above 1. Every step checks:
   uncaptured evader whose path came clearly within the radius of an active pursuer
   (dense sampling of the two segments, so independent of ``closest_approach``) or ends
   the step within it stays uncaptured;
-* rewards sum to zero (zero-sum default, with and without ``distance_shaping``).
+* rewards sum to zero (zero-sum default, with and without ``distance_shaping``);
+* under every mode of ``visibility``, ``sensing_radius`` and ``observe_last_seen``:
+  visibility is symmetric, present flags mark exactly the agents seen now, unseen slots
+  are zeros, and nobody is seen beyond the radius or through clutter (against the dense
+  reference :func:`pursuit_env.reference.blocked_run`).
 
 The fields (wave, diffusion, harmonic) are driven along random target paths and must
 stay finite; the harmonic and diffusion fields also keep ``0 <= U <= C``.
@@ -34,9 +38,10 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 import agents
-from pursuit_env import Circle, Rectangle, Workspace, pursuit_evasion_v0
+from pursuit_env import Circle, Rectangle, Workspace, pursuit_evasion_v0, reference
 from pursuit_env.fields import DiffusionField, HarmonicField, WaveField
 from pursuit_env.maps import make_map
+from pursuit_env.observations import SLOT_PRESENT, ObservationLayout
 from pursuit_env.sim import closest_approach
 
 pytestmark = pytest.mark.filterwarnings("ignore:reset\\(\\) ignores unknown option")
@@ -157,6 +162,10 @@ def env_configs(draw) -> dict:
     else:  # one per agent
         cfg["pursuer_speed"] = draw(st.lists(speeds, min_size=n_p, max_size=n_p))
         cfg["evader_speed"] = draw(st.lists(speeds, min_size=n_e, max_size=n_e))
+    # every mode of partial observability (issue 20), the defaults most often
+    cfg["visibility"] = draw(st.sampled_from(["full", "full", "line_of_sight"]))
+    cfg["sensing_radius"] = draw(st.sampled_from([None, None, short / 3, 2 * short]))
+    cfg["observe_last_seen"] = draw(st.booleans())
     return cfg
 
 
@@ -209,6 +218,40 @@ def check_observations(env, obs: dict) -> None:
         assert space.contains(o), (a, o)
     s = env.state()
     assert np.isfinite(s).all() and env.state_space.contains(s), s
+    check_visibility(env, obs)
+
+
+def check_visibility(env, obs: dict) -> None:
+    """Who is seen (issue 20): symmetric; a present flag is 1 exactly for the active others
+    seen now, whose slot is otherwise zeros; nobody is seen beyond the sensing radius or
+    through a stretch of clutter longer than a quarter cell (the dense reference); with
+    memory, an agent seen now has age 0 and one never seen reads 0, 0, 1."""
+    sim, cfg, ws = env.sim, env.config, env.workspace
+    n = len(env.possible_agents)
+    lay = ObservationLayout(n, cfg.n_rays, cfg.observe_field, cfg.observe_last_seen)
+    view = env.view()
+    vis = sim.batch_visible[0]
+    assert np.array_equal(vis, vis.T)
+    for a, o in obs.items():
+        i = env.possible_agents.index(a)
+        sees = view.sees(a)
+        for j in range(n):
+            slot = o[lay.slot(j)]
+            assert slot[SLOT_PRESENT] == float(sees[j]), (a, j)
+            if not sees[j]:
+                assert not slot.any(), (a, j, slot)
+                continue
+            d = float(np.hypot(*(sim.positions[j] - sim.positions[i])))
+            assert cfg.sensing_radius is None or d <= cfg.sensing_radius
+            if cfg.visibility == "line_of_sight":
+                run = reference.blocked_run(ws, sim.positions[i], sim.positions[j])
+                assert run <= 0.25 * ws.cell_size + 2 * ws.cell_size / 64, (a, j, run)
+            if cfg.observe_last_seen:
+                assert o[lay.memory_of(j)][2] == 0.0
+        if cfg.observe_last_seen:
+            for j in range(n):
+                if j != i and sim.active[j] and sim.batch_seen_step[0, i, j] < 0:
+                    assert o[lay.memory_of(j)].tolist() == [0.0, 0.0, 1.0]
 
 
 def check_infos(env, infos: dict) -> None:
@@ -387,8 +430,15 @@ def test_rewards_sum_to_zero_every_step(cfg, seed, action_seed, shaping):
             assert rew[a] == pytest.approx(want, abs=1e-9), (a, rew[a], want)
 
 
-SCRIPTED_PURSUERS = ["WavePursuer", "HarmonicPursuer", "DiffusionPursuer", "ShortestPathPursuer"]
-SCRIPTED_EVADERS = ["HarmonicEvader", "RandomEvader", "StraightFlee"]
+SCRIPTED_PURSUERS = [
+    "WavePursuer",
+    "HarmonicPursuer",
+    "DiffusionPursuer",
+    "ShortestPathPursuer",
+    "WavePursuer:information=observed",
+    "DiffusionPursuer:information=observed",
+]
+SCRIPTED_EVADERS = ["HarmonicEvader", "RandomEvader", "StraightFlee", "HarmonicEvader:information=observed"]  # fmt: skip
 
 
 @reliable(25)
@@ -405,7 +455,7 @@ def test_scripted_policies_keep_every_invariant(cfg, seed, pursuer, evader):
     obs, _ = reset_or_reject(env, seed)
     policies = {}
     for k, a in enumerate(env.possible_agents):
-        policies[a] = agents.make_policy(pursuer if a.startswith("pursuer") else evader)
+        policies[a] = agents.from_spec(pursuer if a.startswith("pursuer") else evader)
         policies[a].reset(env, a, rng=np.random.default_rng([seed, k]))
 
     def act(obs, live):
