@@ -60,7 +60,8 @@ __all__ = [
 @dataclass(frozen=True)
 class Job:
     """One episode of the matrix: policy specs, map, evader speed (the pursuer runs 1 m/s),
-    seed, steps of 0.1 s, ``terminate_on_capture``, ``observe_field``."""
+    seed, steps of 0.1 s, ``terminate_on_capture``, ``observe_field``, and what the agents
+    see (``visibility``, ``sensing_radius``, ``observe_last_seen``: issue 20)."""
 
     pursuer: str
     evader: str
@@ -71,6 +72,9 @@ class Job:
     terminate_on_capture: bool
     #: The observations carry the field features (for learned policies trained with them).
     observe_field: bool = False
+    visibility: str = "full"
+    sensing_radius: float | None = None
+    observe_last_seen: bool = False
 
 
 @dataclass(frozen=True)
@@ -160,6 +164,9 @@ def make_env(job: Job) -> Any:
         evader_speed=job.speed_ratio,
         terminate_on_capture=job.terminate_on_capture,
         observe_field=job.observe_field,
+        visibility=job.visibility,
+        sensing_radius=job.sensing_radius,
+        observe_last_seen=job.observe_last_seen,
     )
 
 

@@ -128,6 +128,19 @@ class Args:
         help="observe_field=True: the observations carry the field features (for learned "
         "policies trained with them; scripted policies do not read observations)",
     )
+    visibility: str = arg(
+        "full",
+        help="who sees whom: full, or line_of_sight through clutter (scripted policies "
+        "see everything unless given information=observed)",
+        choices=["full", "line_of_sight"],
+    )
+    sensing_radius: float | None = arg(
+        None, help="agents farther than this many metres are not seen (default: unlimited)",
+        type=positive_float, metavar="M",
+    )  # fmt: skip
+    observe_last_seen: bool = arg(
+        False, help="observe_last_seen=True: the observations carry the last sightings"
+    )
     processes: int = arg(
         2,
         help="worker processes; with --backend ray, the CPUs of the local Ray instance",
@@ -202,7 +215,8 @@ def check_arguments(ap: argparse.ArgumentParser, args: Args, root: str) -> None:
         for r in args.speed_ratios:
             job = Job(
                 "", "", m, r, args.seed_offset, args.max_cycles, not args.no_terminate,
-                args.observe_field,
+                args.observe_field, args.visibility, args.sensing_radius,
+                args.observe_last_seen,
             )  # fmt: skip
             try:
                 envs.setdefault(m, make_env(job))
@@ -238,7 +252,12 @@ def make_out_dir(ap: argparse.ArgumentParser, out: Path) -> None:
 
 
 #: Episode settings added after runs were made, with what a run without them played.
-LATER_KEYS = {"observe_field": False}
+LATER_KEYS = {
+    "observe_field": False,
+    "visibility": "full",
+    "sensing_radius": None,
+    "observe_last_seen": False,
+}
 
 
 def episode_settings(args: Args) -> dict:
@@ -247,6 +266,9 @@ def episode_settings(args: Args) -> dict:
         "max_cycles": args.max_cycles,
         "terminate_on_capture": not args.no_terminate,
         "observe_field": args.observe_field,
+        "visibility": args.visibility,
+        "sensing_radius": args.sensing_radius,
+        "observe_last_seen": args.observe_last_seen,
         "pursuer_speed": 1.0,
         "pursuit_env": pursuit_env.__version__,
     }
@@ -336,6 +358,9 @@ def main(argv: list[str] | None = None) -> int:
             args.max_cycles,
             not args.no_terminate,
             args.observe_field,
+            args.visibility,
+            args.sensing_radius,
+            args.observe_last_seen,
         )  # fmt: skip
         for p, e, m, r in itertools.product(
             args.pursuers, args.evaders, args.maps, args.speed_ratios

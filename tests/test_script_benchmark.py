@@ -268,6 +268,9 @@ def test_metadata_is_standard_json(tmp_path):
         "max_cycles": 40,
         "terminate_on_capture": True,
         "observe_field": False,
+        "visibility": "full",
+        "sensing_radius": None,
+        "observe_last_seen": False,
         "pursuer_speed": 1.0,
         "pursuit_env": meta["episode_settings"]["pursuit_env"],
     }
@@ -357,3 +360,25 @@ def test_observe_field_reaches_the_env_and_a_learned_policy_checks_it(tmp_path, 
     learned = "LearnedPolicy:path=models/evader_ppo.zip"
     line = refused([*argv[:2], "--evaders", learned, *argv[4:], "--observe-field"], capsys)
     assert "observe_field" in line
+
+
+def test_partial_observability_reaches_the_env_and_a_learned_policy_checks_it(tmp_path, capsys):
+    """--visibility, --sensing-radius and --observe-last-seen (issue 20) play in the
+    episodes, are recorded, and the shipped evader (trained with full visibility) refuses."""
+    out = tmp_path / "po"
+    argv = [
+        "--pursuers", "WavePursuer:information=observed", "--evaders", "HarmonicEvader",
+        "--maps", "cluttered", "--seeds", "1", "--max-cycles", "5", "--processes", "1",
+        "--out-dir", str(out), "--no-plot",
+    ]  # fmt: skip
+    po = ["--visibility", "line_of_sight", "--sensing-radius", "6", "--observe-last-seen"]
+    assert bench([*argv, *po]) == 0
+    settings = strict_json(out / "metadata.json")["episode_settings"]
+    assert (settings["visibility"], settings["sensing_radius"]) == ("line_of_sight", 6.0)
+    assert settings["observe_last_seen"] is True
+    assert "--visibility" in refused([*argv, "--visibility", "partial"], capsys)
+    assert "--sensing-radius" in refused([*argv, "--sensing-radius", "0"], capsys)
+    pytest.importorskip("stable_baselines3")
+    learned = "LearnedPolicy:path=models/evader_ppo.zip"
+    line = refused([*argv[:2], "--evaders", learned, *argv[4:], "--max-cycles", "300", *po[:2]], capsys)  # fmt: skip
+    assert "visibility 'full' in training, 'line_of_sight' here" in line
