@@ -6,8 +6,8 @@ side, and prints the ratios; this module holds the measurements: env steps per s
 single one, the opponents' batch hooks against one policy object per copy
 (:func:`opponent_batch_speedup`), SB3 PPO frames per second (:func:`ppo_fps`, on any vec
 env; :func:`single_env` builds the ``SubprocVecEnv`` side for any pairing), the harmonic
-and wave field steps against the naive way, and numba's cost at import and first step
-(:func:`numba_cost`).
+and wave field steps against the naive way, numba's cost at import and first step
+(:func:`numba_cost`), and what line of sight adds to a step (:func:`line_of_sight_cost`).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ __all__ = [
     "bench_wave_copies",
     "bench_wave_step",
     "chase_actions",
+    "line_of_sight_cost",
     "median_time",
     "numba_cost",
     "one_line",
@@ -249,6 +250,78 @@ def _timed_steps(
             act = rng.uniform(-1, 1, (B, 2)).astype(np.float32)
         obs = venv.step(act)[0]
     return n * B / (time.perf_counter() - t0)
+
+
+#: The set-ups of :func:`line_of_sight_cost` (issue 20 item 6): the env's keywords and
+#: whether the paper's scripted pair plays (else random actions).
+LOS_SETUPS = {
+    "1v1 WavePursuer vs HarmonicEvader": ({}, True),
+    "2v2 random actions": ({"n_pursuers": 2, "n_evaders": 2}, False),
+}
+
+
+def line_of_sight_cost(setup: str, steps: int, warmup: int = 100) -> dict[str, float]:
+    """What ``visibility="line_of_sight"`` costs per step, on the default cluttered map.
+
+    The same episodes (seeds 0, 1, ...) are played with full visibility and under line of
+    sight; the motion does not depend on the visibility (the scripted pair plays with full
+    information, random actions are drawn from one seed), so both runs visit the same
+    states. Each run times its steps (the env's step and the policies' actions), after
+    ``warmup`` untimed steps; the line-of-sight run also times the sensing kernel
+    (:func:`pursuit_env.sensing.sense`, every pair's line of sight and the memory) once
+    more on each state it visits, alone.
+
+    Parameters
+    ----------
+    setup : str
+        A key of :data:`LOS_SETUPS`.
+    steps : int
+        Timed steps per run.
+
+    Returns
+    -------
+    dict
+        ``full_us`` and ``los_us`` (a step, microseconds), ``sense_us`` (the kernel alone
+        per step) and the pairs tested per step, ``pairs``.
+    """
+    from agents import HarmonicEvader, WavePursuer
+    from pursuit_env import pursuit_evasion_v0
+
+    cfg, scripted = LOS_SETUPS[setup]
+    out: dict[str, float] = {}
+    for visibility in ("full", "line_of_sight"):
+        env = pursuit_evasion_v0.parallel_env(visibility=visibility, **cfg)
+        every = np.ones(1, dtype=bool)
+        total = steps + warmup
+        done, seed, elapsed, sensing = 0, 0, 0.0, 0.0
+        while done < total:
+            obs, _ = env.reset(seed=seed)
+            rng = np.random.default_rng(seed)
+            pol = {"pursuer_0": WavePursuer(), "evader_0": HarmonicEvader()} if scripted else {}
+            for k, (aid, p) in enumerate(pol.items()):
+                p.reset(env, aid, rng=np.random.default_rng(k))
+            while env.agents and done < total:
+                t0 = time.perf_counter()
+                if scripted:
+                    act = {a: pol[a].act(obs[a]) for a in env.agents}
+                else:
+                    act = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
+                obs, *_ = env.step(act)
+                t1 = time.perf_counter()
+                if visibility != "full":
+                    env.sim._sense(every)  # the same state sensed again, timed alone
+                t2 = time.perf_counter()
+                done += 1
+                if done > warmup:
+                    elapsed += t1 - t0
+                    sensing += t2 - t1
+            seed += 1
+        out["full_us" if visibility == "full" else "los_us"] = 1e6 * elapsed / steps
+        if visibility != "full":
+            out["sense_us"] = 1e6 * sensing / steps
+            n = len(env.possible_agents)
+            out["pairs"] = n * (n - 1) / 2
+    return out
 
 
 def single_env(

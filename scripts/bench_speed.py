@@ -22,6 +22,9 @@ Sections (each measured in this one run, so load on the machine hits both sides)
    path against a dense column solve, and the substep kernel.
 5. Memory (peak resident set, the Green's caches) and numba's cost at import and first
    call (cold: compiled into an empty cache; warm: loaded from the on-disk cache).
+6. Line of sight (issue 20): what ``visibility="line_of_sight"`` adds to a step with full
+   visibility, on the default cluttered map, 1v1 WavePursuer against HarmonicEvader and
+   2v2 random actions: the step both ways (the same states), and the sensing kernel alone.
 
 The measurements are :mod:`agents.speed`.
 
@@ -43,6 +46,7 @@ from agents.speed import (
     bench_harmonic,
     bench_wave_copies,
     bench_wave_step,
+    line_of_sight_cost,
     numba_cost,
     one_line,
     opponent_batch_speedup,
@@ -60,6 +64,7 @@ from pursuit_env.cli import ArgsParser, arg
 class Args:
     quick: bool = arg(False, help="a short run (for the tests)")
     no_train: bool = arg(False, help="skip the PPO section")
+    only_line_of_sight: bool = arg(False, help="run section 6 (line of sight) alone")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(line)
 
     emit("# pursuit-env speed (medians; one run, so peers see the same machine load)\n")
+    if args.only_line_of_sight:
+        line_of_sight_section(emit, steps, 1 if q else 3)
+        return 0
     emit("## 1. The env: WavePursuer vs HarmonicEvader, cluttered 128^2, defaults\n")
     from pursuit_env import pursuit_evasion_v0
 
@@ -213,7 +221,25 @@ def main(argv: list[str] | None = None) -> int:
              f"{c['warm_first_step_s']:.2f} s from the on-disk cache; with an empty cache "
              f"(first use after install) import {c['cold_import_s']:.2f} s and first step "
              f"{c['cold_first_step_s']:.2f} s (compiling every kernel).")  # fmt: skip
+    line_of_sight_section(emit, steps, 1 if q else 3)
     return 0
+
+
+def line_of_sight_section(emit, steps: int, rounds: int) -> None:
+    """Section 6: the cost of line of sight per step (:func:`agents.speed.line_of_sight_cost`),
+    medians of ``rounds`` rounds."""
+    from agents.speed import LOS_SETUPS
+
+    emit("\n## 6. Line of sight (visibility='line_of_sight'), cluttered 128^2\n")
+    emit(f"Medians of {rounds} rounds of {steps:,} steps; the same states both ways.\n")
+    emit("| set-up | step, full visibility | step, line of sight | added | sensing kernel alone "
+         "| kernel / full step |")  # fmt: skip
+    emit("|---|---|---|---|---|---|")
+    for setup in LOS_SETUPS:
+        r = [line_of_sight_cost(setup, steps) for _ in range(rounds)]
+        full, los, sense = (statistics.median(x[k] for x in r) for k in ("full_us", "los_us", "sense_us"))  # fmt: skip
+        emit(f"| {setup} ({r[0]['pairs']:.0f} pairs) | {full:.0f} us | {los:.0f} us | "
+             f"{100 * (los - full) / full:+.1f}% | {sense:.1f} us | {100 * sense / full:.1f}% |")  # fmt: skip
 
 
 if __name__ == "__main__":
