@@ -44,6 +44,8 @@ def test_bench_speed_quick_prints_ratios(capsys):
     diff = float(rows[0].split("|")[5])
     assert diff <= 1e-10
     assert "Peak resident set" in out
+    los = [ln for ln in out.splitlines() if ln.startswith(("| 1v1 ", "| 2v2 "))]
+    assert len(los) == 2 and all(ln.endswith("% |") for ln in los)  # section 6
 
 
 def test_bench_speed_peers_fall_back_to_older_names_and_report_api_changes(monkeypatch):
