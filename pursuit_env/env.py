@@ -45,11 +45,12 @@ class PursuitEvasionEnv(ParallelEnv):
         ``ValueError``. Motion is clipped to free space: agents slide along walls.
 
     Observation Space
-        ``Box(-1, 1, (6 + 5 N + K [+ 3] [+ 3 N],), float32)``, the same layout for both teams; see
-        :mod:`pursuit_env.observations` for the field-by-field table (own position and
-        velocity, team flag, time remaining, every agent's relative position and
-        velocity with a present flag, ``K`` obstacle ranges, and with ``observe_field``
-        the descent direction of the opponents' harmonic field and a reachable flag).
+        ``Box(-1, 1, (6 + 5 N + K [+ 3] [+ 3 N],), float32)``, the same layout for both
+        teams; see :mod:`pursuit_env.observations` for the field-by-field table (own
+        position and velocity, team flag, time remaining, every agent's relative
+        position and velocity with a present flag, ``K`` obstacle ranges, with
+        ``observe_field`` the descent direction of the opponents' harmonic field and a
+        reachable flag, and with ``observe_last_seen`` the memory of sightings).
 
         Partial observability (:mod:`pursuit_env.sensing`): with
         ``visibility="line_of_sight"`` another agent is seen only when the segment

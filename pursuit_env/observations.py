@@ -28,7 +28,7 @@ entries                  size   content (every entry within [-1, 1])
                                 first step of the shortest way round clutter to them
                                 (``FIELD_DIRECTION``, 2), and 1 if an opponent is
                                 reachable (``FIELD_REACHABLE``, 1)
-``layout.last_seen``     3 N    only with ``observe_last_seen=True``, per agent ``j``
+``layout.memory``        3 N    only with ``observe_last_seen=True``, per agent ``j``
                                 (``LAST_SEEN_SIZE`` entries each): where ``j`` was when
                                 last seen, relative to the observer's position now, /
                                 map diagonal (``LAST_SEEN_POSITION``, 2), and the time
