@@ -17,6 +17,7 @@ import pytest
 
 import agents
 import pursuit_env  # noqa: F401 - registers the Gymnasium ids
+from agents.model_config import LAYOUT_KEYS
 from pursuit_env import pursuit_evasion_v0
 from pursuit_env.rollout import run_episode
 
@@ -160,7 +161,7 @@ def test_keys_the_json_does_not_record_are_not_checked_and_are_listed(tmp_path):
 def test_a_model_without_json_or_env_config_is_checked_by_shape_only(tmp_path):
     for i, cfg in enumerate((None, {"algo": "ppo"})):
         pol = agents.LearnedPolicy(shipped_copy(tmp_path, cfg, name=f"m{i}"))
-        assert pol.layout == {} and len(pol.unchecked_layout_keys) == 6
+        assert pol.layout == {} and len(pol.unchecked_layout_keys) == len(LAYOUT_KEYS)
         env = pursuit_evasion_v0.parallel_env(map="open", max_cycles=20, n_rays=5, observe_field=True)  # fmt: skip
         run_episode(env, {"pursuer_0": agents.PurePursuit(), "evader_0": pol}, seed=0)
 
@@ -290,6 +291,7 @@ import stable_baselines3 as sb3
 import torch
 
 import agents
+from agents.model_config import LAYOUT_KEYS
 import pursuit_env  # noqa: F401
 from agents import benchmark
 
