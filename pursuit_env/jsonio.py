@@ -35,8 +35,11 @@ def _kind(x: float) -> str:
 
 
 def _is_nonfinite(x: Any) -> bool:
-    # numpy floats are float subclasses (float64) or expose __float__ (float32).
+    # numpy floats are float subclasses (float64) or expose __float__ (float32). An array is
+    # never a scalar here, even of one element (numpy < 1.25 converts those with float()).
     if isinstance(x, bool) or not hasattr(x, "__float__") or isinstance(x, int | str):
+        return False
+    if getattr(x, "ndim", 0) > 0:
         return False
     try:
         return not math.isfinite(float(x))

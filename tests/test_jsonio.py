@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import warnings
 
 import numpy as np
 import pytest
@@ -80,22 +79,6 @@ def test_writers_of_one_path_use_separate_temporaries(tmp_path, monkeypatch):
 # --- properties: any data, standard JSON, nothing lost ---------------------------------------
 
 
-def _numpy_takes_a_one_element_array_for_a_scalar() -> bool:
-    """``float(np.array([x]))`` works in older numpy (1.24, the floor; deprecated from 1.25)
-    and is a TypeError in the locked one (2.4)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            float(np.array([1.0]))
-        except TypeError:
-            return False
-    return True
-
-
-#: Where numpy converts a one-element array to a float, jsonio takes such an array holding a
-#: non-finite number for a scalar and writes ``null``, not ``[null]`` (see the xfail below),
-#: so the property draws arrays of other lengths there.
-ONE_ELEMENT_ARRAYS_COLLAPSE = _numpy_takes_a_one_element_array_for_a_scalar()
 _KEYS = st.text(alphabet="ab_reason", min_size=1, max_size=8)  # "a" and "a_reason" collide
 _FLOATS = st.floats(allow_nan=True, allow_infinity=True)
 _LEAVES = st.one_of(
@@ -107,9 +90,7 @@ _LEAVES = st.one_of(
     st.booleans(),
     st.none(),
     st.text(max_size=5),
-    st.lists(_FLOATS, max_size=4)
-    .filter(lambda v: len(v) != 1 or not ONE_ELEMENT_ARRAYS_COLLAPSE)
-    .map(lambda v: np.array(v, dtype=float)),
+    st.lists(_FLOATS, max_size=4).map(lambda v: np.array(v, dtype=float)),
 )
 _DATA = st.recursive(
     _LEAVES,
@@ -198,12 +179,6 @@ def test_an_interrupted_write_keeps_the_old_file_and_leaves_no_temporary(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.json"]
 
 
-@pytest.mark.xfail(
-    ONE_ELEMENT_ARRAYS_COLLAPSE,
-    strict=True,
-    reason="known bug where numpy converts a one-element array to a float (1.24, the floor): "
-    "jsonio._is_nonfinite calls float() on it, so the array is written as a scalar null",
-)
 def test_a_one_element_array_keeps_its_shape():
     """``[inf]`` as an array is ``[null]``, as the same list is, at every numpy version."""
     data = {"x": np.array([math.inf]), "y": [math.inf]}
