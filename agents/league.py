@@ -166,7 +166,8 @@ class League:
     root : Path
         The run's folder (created).
     plan : Plan
-        What it does; a folder holding another plan is refused.
+        What it does; a folder holding another plan is refused, except for the number of
+        generations (a finished run can be extended).
     """
 
     def __init__(self, root: Path, plan: Plan) -> None:
@@ -174,10 +175,15 @@ class League:
         self.state_path = self.root / "league.json"
         if self.state_path.exists():
             state = json.loads(self.state_path.read_text())
-            if state.get("plan") != json.loads(json.dumps(asdict(plan))):
+            here = json.loads(json.dumps(asdict(plan)))
+            there = dict(state.get("plan") or {})
+            there["generations"] = here["generations"]  # more (or fewer) generations: same run
+            if there != here:
+                differ = sorted(k for k in here if here[k] != there.get(k))
                 raise ValueError(
-                    f"{self.root} holds a co-training run with another plan; resume it with "
-                    "the same settings or give another --out-dir"
+                    f"{self.root} holds a co-training run with another plan ({', '.join(differ)} "
+                    "differ); resume it with the same settings (--generations may change) or "
+                    "give another --out-dir"
                 )
             self.responses: dict[str, dict[str, Any]] = state.get("responses", {})
         else:

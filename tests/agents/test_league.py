@@ -98,8 +98,10 @@ def test_league_resumes_its_plan_and_refuses_another(tmp_path):
         "RandomEvader",
         "E1",
     ]
-    with pytest.raises(ValueError, match="another plan"):
-        League(tmp_path / "run", Plan(generations=3, budget_s=5.0))
+    with pytest.raises(ValueError, match=r"another plan \(budget_s differ\)"):
+        League(tmp_path / "run", Plan(generations=2, budget_s=6.0))
+    longer = League(tmp_path / "run", Plan(generations=3, budget_s=5.0))  # extended
+    assert longer.finished("evader", 1) and longer.steps()[-1] == ("pursuer", 3)
     fp = League(tmp_path / "fp", Plan(generations=2, budget_s=5.0, opponents="all"))
     e2 = fp.argv("evader", 2)
     mixture = json.loads(e2[e2.index("--opponents") + 1])
