@@ -181,6 +181,29 @@ def test_a_scripted_team_plays_inside_the_rllib_env_as_in_run_episode(ray_local)
     np.testing.assert_array_equal(np.array(positions), ep.positions)
 
 
+def test_the_rllib_env_takes_the_partial_observability_keys(ray_local):
+    """Line of sight, a radius and memory through RLlib's env: the learning team's
+    observations are those of the parallel env with the same keys and seed, and an
+    observing scripted evader plays inside it."""
+    keys = dict(visibility="line_of_sight", sensing_radius=6.0, observe_last_seen=True)
+    env_cfg = {"map": "cluttered", "max_cycles": 30, **keys}
+    menv = make_rllib_env(
+        {"env": env_cfg, "scripted": {"evader": "HarmonicEvader:information=observed"}}
+    )
+    obs, _ = menv.reset(seed=5)
+    par = pursuit_evasion_v0.parallel_env(**env_cfg)
+    ref, _ = par.reset(seed=5)
+    np.testing.assert_array_equal(obs["pursuer_0"], ref["pursuer_0"])
+    n = len(par.possible_agents)
+    assert obs["pursuer_0"].shape == (6 + 5 * n + 8 + 3 * n,)
+    for _ in range(10):
+        obs, _, terms, truncs, _ = menv.step({"pursuer_0": np.zeros(2, dtype=np.float32)})
+        if terms["__all__"] or truncs["__all__"]:
+            break
+    with pytest.raises(ValueError, match="visibility"):
+        make_rllib_env({"env": {"visibility": "xray"}})
+
+
 def test_ray_backend_gives_the_process_pool_tables(ray_local, script_run, tmp_path, monkeypatch):
     """The same matrix, scripted and RLlib policies (a relative checkpoint path)."""
     _, run = script_run
