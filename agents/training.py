@@ -311,20 +311,35 @@ def first_opponent(kwargs: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def close_quietly(venv: VecEnv) -> None:
-    """Close a vec env whose workers may be gone already (Ctrl-C reaches them too)."""
-    try:
-        venv.close()
-    except (EOFError, OSError):  # a pipe to a worker that exited on the SIGINT
-        inner = getattr(venv, "venv", venv)
-        for proc in getattr(inner, "processes", []):
+def close_quietly(venv: VecEnv, graceful: bool = True) -> None:
+    """Close a vec env whose workers may be gone already (Ctrl-C reaches them too).
+
+    ``graceful=False`` (after an interrupt) stops the subprocess workers without talking
+    to them: a ``KeyboardInterrupt`` raised while a step's results were being read may
+    leave half a message in a pipe, and the graceful close, which reads every pending
+    result first, would then wait for ever.
+    """
+    inner = venv
+    while hasattr(inner, "venv"):  # VecNormalize, VecFrameStack, VecMonitor, ...
+        inner = inner.venv
+    if graceful:
+        try:
+            venv.close()
+            return
+        except (EOFError, OSError):  # a pipe to a worker that exited on the SIGINT
+            pass
+    elif not getattr(inner, "processes", None):
+        venv.close()  # no workers to stop
+        return
+    for proc in getattr(inner, "processes", []):
+        if graceful:
             proc.join(timeout=5)
-            if proc.is_alive():
-                proc.terminate()
-                proc.join(timeout=5)
-        for remote in getattr(inner, "remotes", []):
-            remote.close()
-        inner.closed = True
+        if proc.is_alive():
+            proc.terminate()
+            proc.join(timeout=5)
+    for remote in getattr(inner, "remotes", []):
+        remote.close()
+    inner.closed = True
 
 
 def wrap_venv(

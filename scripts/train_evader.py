@@ -409,17 +409,20 @@ def main(argv: list[str] | None = None) -> int:
                 f"train_evader.py: error: --vec-env {args.vec_env}: {one_line(e)}", file=sys.stderr
             )
             return EXIT_USAGE
+        graceful = False  # after an interrupt or an error, the workers are stopped
         try:
             eval_seed = args.seed + args.eval_seed_offset
             one = first_opponent(setup.kwargs)
             eval_env = VecMonitor(DummyVecEnv([make_env(args.env_id, one, eval_seed)]))
             eval_env = wrap_venv(eval_env, **wrap, training=False)
             try:
-                return train(setup, venv, eval_env)
+                status = train(setup, venv, eval_env)
+                graceful = status != EXIT_INTERRUPTED
+                return status
             finally:
                 close_quietly(eval_env)
         finally:
-            close_quietly(venv)
+            close_quietly(venv, graceful=graceful)
     except KeyboardInterrupt:  # before training started: there is no model to save
         print(
             "train_evader.py: interrupted before training started; nothing saved", file=sys.stderr

@@ -15,6 +15,7 @@ from agents.training import (  # noqa: E402 - needs stable-baselines3
     RunRecord,
     TimeBudget,
     capture_rule,
+    close_quietly,
     deferred_interrupt,
     describe_env,
     make_env,
@@ -133,6 +134,26 @@ def test_env_workers_ignore_ctrl_c_and_the_parent_keeps_it():
     before = signal.getsignal(signal.SIGINT)
     make_env("PursuitEnv/Evade-v0", OPEN)()  # in this process (a DummyVecEnv): untouched
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_after_an_interrupt_the_workers_are_stopped_even_with_half_a_message_in_a_pipe():
+    """Ctrl-C while a step's results are being read can leave half a message in a pipe;
+    SB3's close reads every pending result first and would wait for ever (a CI run hung
+    there). ``graceful=False`` stops the workers without reading, through every wrapper."""
+    import os
+
+    from agents.training import wrap_venv
+
+    venv = wrap_venv(make_venv("PursuitEnv/Evade-v0", OPEN, 2, seed=0), normalize=True)
+    venv.reset()
+    inner = venv.venv.venv
+    inner.step_async([[0.0, 0.0], [0.0, 0.0]])
+    os.read(inner.remotes[0].fileno(), 2)  # half of the first result's length header
+    closer = threading.Thread(target=close_quietly, args=(venv,), kwargs={"graceful": False})
+    closer.start()
+    closer.join(timeout=60)
+    assert not closer.is_alive(), "close_quietly(graceful=False) waited on the pipe"
+    assert inner.closed and not any(p.is_alive() for p in inner.processes)
 
 
 # --- normalisation, memory, the algorithms, the curves (issue 18) ------------------------------
