@@ -396,21 +396,26 @@ class LearnedPolicy(Policy):
         return mean + std * rng.standard_normal(mean.shape)
 
     def _sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        if self.algo != "sac" and getattr(self.model.policy, "use_sde", False):  # pragma: no cover
+            action, _ = self.model.predict(obs, deterministic=False)
+            return action
+        mean, std = self._gaussian(obs)
+        a = mean[0] + std[0] * rng.standard_normal(mean.shape[1:])
+        return np.tanh(a) if self.algo == "sac" else a
+
+    def _gaussian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The mean and standard deviation ``(n, 2)`` of the policy's Gaussian for model
+        inputs ``x`` (one, or a batch ``(n, k)``); before SAC's tanh."""
         import torch as th
 
         policy = self.model.policy
-        obs_t, _ = policy.obs_to_tensor(obs)
+        obs_t, _ = policy.obs_to_tensor(x)
         with th.no_grad():
             if self.algo == "sac":
                 mean, log_std, _ = policy.actor.get_action_dist_params(obs_t)
-                mean, std = mean.numpy()[0], log_std.exp().numpy()[0]
-                return np.tanh(mean + std * rng.standard_normal(mean.shape))
-            if getattr(policy, "use_sde", False):  # pragma: no cover - not trained here
-                action, _ = self.model.predict(obs, deterministic=False)
-                return action
+                return mean.numpy(), log_std.exp().numpy()
             dist = policy.get_distribution(obs_t).distribution
-            mean, std = dist.mean.numpy()[0], dist.stddev.numpy()[0]
-            return mean + std * rng.standard_normal(mean.shape)
+            return dist.mean.numpy(), dist.stddev.numpy()
 
     def _act(self, view: SimView, observation: np.ndarray | None) -> np.ndarray:
         if observation is None:
@@ -460,18 +465,7 @@ class LearnedCopies:
         x = np.asarray(observations[rows], dtype=np.float32)
         if not np.all(np.isfinite(x)):
             raise ValueError(f"{self.agent_id}: an observation is not finite")
-        x = pol._model_input(x)  # normalisation only (no frame stack here)
-        import torch as th
-
-        policy = pol.model.policy
-        obs_t, _ = policy.obs_to_tensor(x)
-        with th.no_grad():
-            if pol.algo == "sac":
-                mean, log_std, _ = policy.actor.get_action_dist_params(obs_t)
-                mean, std = mean.numpy(), log_std.exp().numpy()
-            else:
-                dist = policy.get_distribution(obs_t).distribution
-                mean, std = dist.mean.numpy(), dist.stddev.numpy()
+        mean, std = pol._gaussian(pol._model_input(x))  # normalised (no frame stack here)
         a = mean.astype(float)
         if not pol.deterministic:
             noise = np.stack([self.rngs[e].standard_normal(2) for e in rows])

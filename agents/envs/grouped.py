@@ -40,7 +40,7 @@ from pursuit_env._validate import positive_int
 from pursuit_env.config import check_map_seeds
 
 from .batched import LearnerCopies
-from .sb3 import BatchedPursuitEnv
+from .sb3 import BatchedPursuitEnv, step_copies
 
 __all__ = ["GroupedPursuitEnv"]
 
@@ -192,17 +192,9 @@ class GroupedPursuitEnv(BatchedPursuitEnv):
         obs = np.empty((n, *self.observation_space.shape), dtype=np.float32)
         for g, part in enumerate(self.parts):
             s = self._slice(g)
-            r, term, trunc, inf = part.step(a[s])
-            o = part.observe()
-            for j, info in enumerate(inf):
-                info["TimeLimit.truncated"] = bool(trunc[j] and not term[j])
+            o, r, done, inf = step_copies(part, a[s], self.reset_infos, first=g * c)
+            for info in inf:
                 info["map_seed"] = self.group_map_seeds[g]
-            done = term | trunc
-            for j in np.flatnonzero(done):
-                inf[j]["terminal_observation"] = o[j]
-                self.reset_infos[g * c + j] = part.reset_copy(j, None)
-            if done.any():
-                o = part.observe()
             rewards[s], dones[s], obs[s], infos[s] = r, done, o, inf
         self._steps += 1
         if self.rotate_every and self._steps % self.rotate_every == 0:

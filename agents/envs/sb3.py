@@ -28,7 +28,30 @@ except ImportError as exc:  # pragma: no cover - exercised only without the trai
 
 from .batched import LearnerCopies
 
-__all__ = ["BatchedPursuitEnv"]
+__all__ = ["BatchedPursuitEnv", "step_copies"]
+
+
+def step_copies(
+    copies: LearnerCopies, actions: np.ndarray, reset_infos: list[dict], first: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+    """One SB3 step of ``copies``: ``(obs, rewards float32, dones, infos)``.
+
+    SB3's semantics: ``infos[e]["TimeLimit.truncated"]`` on a truncation; a copy whose
+    episode ends is reset at once, its last observation in
+    ``infos[e]["terminal_observation"]`` and its reset info in ``reset_infos[first + e]``
+    (the env index of copy ``e``).
+    """
+    rewards, terminated, truncated, infos = copies.step(actions)
+    obs = copies.observe()
+    dones = terminated | truncated
+    for e, info in enumerate(infos):
+        info["TimeLimit.truncated"] = bool(truncated[e] and not terminated[e])
+    if dones.any():
+        for e in np.flatnonzero(dones):
+            infos[e]["terminal_observation"] = obs[e]
+            reset_infos[first + e] = copies.reset_copy(e, None)
+        obs = copies.observe()
+    return obs, rewards.astype(np.float32), dones, infos
 
 
 class BatchedPursuitEnv(VecEnv):
@@ -101,18 +124,7 @@ class BatchedPursuitEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
         a, self._actions = self._actions, None
-        c = self.copies
-        rewards, terminated, truncated, infos = c.step(a)
-        obs = c.observe()
-        dones = terminated | truncated
-        for e, info in enumerate(infos):
-            info["TimeLimit.truncated"] = bool(truncated[e] and not terminated[e])
-        if dones.any():
-            for e in np.flatnonzero(dones):
-                infos[e]["terminal_observation"] = obs[e]
-                self.reset_infos[e] = c.reset_copy(e, None)
-            obs = c.observe()
-        return obs, rewards.astype(np.float32), dones, infos
+        return step_copies(self.copies, a, self.reset_infos)
 
     def close(self) -> None:
         pass
