@@ -1,38 +1,79 @@
-"""The benchmark's matrix: its episodes, their results, the tables, and the runners.
+"""The benchmark as an API: a matrix of pursuers x evaders x maps x speed ratios x seeds.
 
-``scripts/benchmark.py`` is the command line (its arguments and checks, ``--resume``,
-``metadata.json``); this module holds what it is built from:
+:func:`run_benchmark` checks every argument, plays the matrix (in this process, a pool of
+fresh worker processes, or as Ray tasks) and returns its episodes and summary table; with
+``out_dir`` it also writes ``episodes.csv`` (as episodes finish, so an interrupt keeps
+them; ``resume=True`` plays only the missing ones), ``summary.csv``, ``summary.md``, the
+heat map ``capture_rate.png`` / ``capture_rate.pdf`` and ``metadata.json`` (the settings,
+the env configuration, the versions and the git commit of each run). The command
+``pursuit-env benchmark`` (:mod:`agents.commands.benchmark`) is a thin layer over it.
 
-- :class:`Job` (one episode: policy specs, map, speed ratio, seed) and :func:`play`, which
-  builds its env and policies and plays it into a :class:`Result`;
-- the tables: :func:`summarise` (per cell, with the Wilson interval of the capture
-  rate), :func:`markdown` and :func:`heatmap`;
-- ``episodes.csv``: :data:`COLUMNS`, :func:`read_episodes` and :func:`write_episodes`
-  (floats written with ``repr``, so they read back exactly);
-- the runners: :func:`run_local` (this process or a pool of fresh workers,
-  :mod:`agents.pool`) and :func:`run_ray` (Ray tasks), which give the same results.
+>>> from agents.benchmark import run_benchmark
+>>> res = run_benchmark(["PurePursuit"], ["StraightFlee"], ["open"], seeds=2, max_cycles=20)
+>>> [(r["pursuer"], r["evader"], r["episodes"]) for r in res.summary]
+[('PurePursuit', 'StraightFlee', 2)]
 
-Every episode is seeded on its own, so the tables do not depend on the number of
+What it takes:
+
+- **Policies**: a spec ``Name`` or ``Name:key=value,...`` (a class of
+  :data:`agents.POLICIES`), or a class of one's own by dotted path,
+  ``package.module.Class:key=value`` (:func:`agents.make_policy`). For a team of several
+  agents, one spec plays every agent (a copy each), or specs joined by ``+`` give one per
+  agent in order: ``WavePursuer+PurePursuit`` is ``pursuer_0`` and ``pursuer_1``
+  (:func:`team_specs`).
+- **Maps**: a preset (``cluttered``, ``maze:cell_size=0.5``, ``cluttered:seed=A..B`` for a
+  family of layouts) or a file, ``.txt``, ``.png`` or ``.npy``, with ``cell_size`` as its
+  only option (metres per cell, default 1): ``mymap.png:cell_size=0.25``
+  (:func:`map_layout`, :func:`pursuit_env.maps.load`).
+- **env_kwargs**: any key of :class:`pursuit_env.config.EnvConfig` (team sizes
+  ``n_pursuers`` / ``n_evaders``, speeds, ``dt``, ``n_rays``, ``observe_field``, ...) but
+  those the benchmark sets itself (:data:`OWN_KEYS`).
+- **Speeds**: each speed ratio ``r`` plays the evaders at ``r`` times the pursuer speed
+  (``pursuer_speed`` of ``env_kwargs``, default 1 m/s; the fastest pursuer's when it is one
+  per agent). ``evader_speed`` in ``env_kwargs`` sets the evader speeds instead, and then
+  giving speed ratios too is a conflict (:class:`BenchmarkArgumentError`); the ratio
+  recorded is then the fastest evader's speed over the fastest pursuer's.
+
+Its parts: :class:`Job` (one episode) and :func:`play`; the tables (:func:`summarise`,
+:func:`markdown`, :func:`heatmap`); ``episodes.csv`` (:data:`COLUMNS`,
+:func:`read_episodes`, :func:`write_episodes`; floats written with ``repr``, so they read
+back exactly); the runners :func:`run_local` and :func:`run_ray`, which give the same
+results. Every episode is seeded on its own, so the tables do not depend on the number of
 processes or the order the episodes finish in.
 """
 
 from __future__ import annotations
 
 import csv
+import datetime
+import importlib.metadata
+import importlib.util
+import itertools
+import json
 import math
 import os
+import platform
+import re
+import subprocess
 import sys
-from collections.abc import Callable, Sequence
+import textwrap
+import time
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, as_completed
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import agents
+import pursuit_env
 from pursuit_env import pursuit_evasion_v0
 from pursuit_env.analysis import wilson_interval
+from pursuit_env.config import EnvConfig
+from pursuit_env.jsonio import write_json
+from pursuit_env.maps import load as load_map
+from pursuit_env.maps import make_map
 from pursuit_env.rollout import run_episode
 
 from .base import Policy
@@ -40,28 +81,83 @@ from .pool import fresh_worker_pool, stop_workers
 
 __all__ = [
     "COLUMNS",
+    "MAP_FILE_TYPES",
+    "OWN_KEYS",
+    "BenchmarkArgumentError",
+    "BenchmarkInterrupted",
+    "BenchmarkResult",
+    "EpisodeFailed",
     "Job",
     "Result",
     "describe",
     "episode_key",
+    "git_commit",
     "heatmap",
     "map_layout",
     "markdown",
     "play",
     "read_episodes",
+    "run_benchmark",
     "run_local",
     "run_ray",
     "spec_identity",
     "summarise",
+    "team_specs",
+    "versions",
     "write_episodes",
 ]
 
 
+class BenchmarkArgumentError(ValueError):
+    """A bad argument of :func:`run_benchmark`, found before the first episode.
+
+    ``argument`` is the parameter it is about (``"maps"``, ``"env_kwargs"``, ...; None for
+    one about several), so the command line can name its option.
+    """
+
+    def __init__(self, argument: str | None, message: str) -> None:
+        super().__init__(f"{argument}: {message}" if argument else message)
+        self.argument = argument
+        self.message = message
+
+
+class BenchmarkInterrupted(KeyboardInterrupt):
+    """Ctrl-C during the episodes: those that finished are kept (``done`` of ``total``)."""
+
+    def __init__(self, done: int, total: int) -> None:
+        super().__init__(f"interrupted: {done} of {total} episodes finished")
+        self.done = done
+        self.total = total
+
+
+class EpisodeFailed(RuntimeError):
+    """An episode raised: no new one was started; those that finished are kept (in
+    ``episodes.csv`` with an ``out_dir``, so ``resume=True`` plays the rest).
+
+    Attributes
+    ----------
+    failures : list of (Job or None, BaseException)
+        The failed episodes (None: a Ray task) and their exceptions.
+    done, total : int
+        Episodes finished (kept ones included) and in the matrix.
+    """
+
+    def __init__(self, failures: list, done: int, total: int) -> None:
+        job, exc = failures[0]
+        what = describe(job) if job is not None else "a Ray task"
+        super().__init__(f"the episode {what} failed: {type(exc).__name__}: {exc}")
+        self.failures = failures
+        self.done = done
+        self.total = total
+
+
 @dataclass(frozen=True)
 class Job:
-    """One episode of the matrix: policy specs, map, evader speed (the pursuer runs 1 m/s),
-    seed, steps of 0.1 s, ``terminate_on_capture``, ``observe_field``, and what the agents
-    see (``visibility``, ``sensing_radius``, ``observe_last_seen``: issue 20)."""
+    """One episode of the matrix: the teams' policy specs (:func:`team_specs`), the map
+    spec, the speed ratio (the evaders' speed over the pursuers', unless ``env_kwargs``
+    gives ``evader_speed``), the seed, the steps, ``terminate_on_capture``,
+    ``observe_field``, what the agents see (``visibility``, ``sensing_radius``,
+    ``observe_last_seen``) and any other env configuration keys (``env_kwargs``)."""
 
     pursuer: str
     evader: str
@@ -75,12 +171,18 @@ class Job:
     visibility: str = "full"
     sensing_radius: float | None = None
     observe_last_seen: bool = False
+    #: Other :class:`~pursuit_env.config.EnvConfig` keys (team sizes, speeds, ``dt``, ...).
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Result:
-    """What one episode did: a row of ``episodes.csv`` (times in s, distances in m; the
-    capture time is NaN without a capture, the survival time then the episode's length)."""
+    """What one episode did: a row of ``episodes.csv`` (times in s, distances in m).
+
+    With several evaders, ``captured`` means every evader was caught and the capture time
+    is the last capture's; the distances are those of the nearest pursuer-evader pair at
+    each step. The capture time is NaN without a capture, the survival time then the
+    episode's length."""
 
     pursuer: str
     evader: str
@@ -106,7 +208,8 @@ def episode_key(x: Job | Result) -> EpisodeKey:
 
 
 def build(spec: str, root: str | None = None) -> Policy:
-    """The policy of ``spec``; with ``root``, a relative ``path=`` is taken from ``root``."""
+    """The policy of one agent's ``spec``; with ``root``, a relative ``path=`` is taken
+    from ``root``."""
     if root is None:
         return agents.from_spec(spec)
     name, kwargs = agents.parse_spec(spec)
@@ -115,20 +218,72 @@ def build(spec: str, root: str | None = None) -> Policy:
     return agents.make_policy(name, **kwargs)
 
 
+#: Where one agent's spec ends and the next one's begins in a team spec: a ``+`` before
+#: a name (a letter or ``_``), so numbers such as ``1e+3`` stay whole.
+_TEAM_SEPARATOR = re.compile(r"\+(?=[A-Za-z_])")
+
+
+def team_specs(spec: str, n: int | None = None) -> list[str]:
+    """The policy spec of each agent of a team: ``"A+B"`` -> ``["A", "B"]``.
+
+    A single spec plays every agent of the team (a copy each); specs joined by ``+``
+    give one per agent, in order (``pursuer_0``, ``pursuer_1``, ...). A ``+`` separates
+    two specs where a name follows it; elsewhere (``speed=1e+3``) it is part of a value.
+
+    Parameters
+    ----------
+    spec : str
+        A team spec.
+    n : int, optional
+        The team size: a single spec is repeated ``n`` times, and a list of another
+        length is refused.
+
+    Raises
+    ------
+    ValueError
+        An empty spec between ``+`` signs, or as many specs as neither 1 nor ``n``.
+    """
+    pieces = _TEAM_SEPARATOR.split(spec)
+    if any(not p for p in pieces) or spec.endswith("+"):
+        raise ValueError(f"team spec {spec!r} has an empty policy spec around a '+'")
+    if n is None:
+        return pieces
+    if len(pieces) == 1:
+        return pieces * n
+    if len(pieces) != n:
+        raise ValueError(
+            f"{spec!r} gives {len(pieces)} policies for a team of {n}; give one spec for "
+            f"the whole team, or {n} joined by '+' (one per agent, in order)"
+        )
+    return pieces
+
+
+#: The map files :func:`map_layout` takes besides presets (:func:`pursuit_env.maps.load`).
+MAP_FILE_TYPES = (".txt", ".png", ".npy")
+
+
+def is_map_file(name: str) -> bool:
+    """Whether the name of a map spec is a file (ends in one of :data:`MAP_FILE_TYPES`)."""
+    return Path(name).suffix.lower() in MAP_FILE_TYPES
+
+
 def map_layout(spec: str, seed: int) -> tuple[str, dict[str, Any]]:
-    """The preset and its options that the map spec ``spec`` gives the episode seeded ``seed``.
+    """The preset (or map file) and its options that the map spec ``spec`` gives the
+    episode seeded ``seed``.
 
     A spec is ``NAME`` or ``NAME:key=value,...`` with the preset's options, e.g.
     ``cluttered:seed=7`` (one layout) or ``maze:cell_size=0.5``. ``seed=A..B`` is a
     family of layouts, for evaluation on maps a policy never trained on: the episode
     seeded ``s`` plays layout ``A + s mod (B - A + 1)``, so ``B - A + 1`` consecutive
-    seeds play every layout once.
+    seeds play every layout once. A name ending in ``.txt``, ``.png`` or ``.npy`` is a
+    map file (one character, pixel or element a cell), whose one option is
+    ``cell_size`` (metres per cell, default 1).
 
     Raises
     ------
     ValueError
-        A malformed spec or range (the preset and its options are checked when the map
-        is built).
+        A malformed spec or range, or a map file with another option than ``cell_size``
+        (a preset's options are checked when the map is built).
     """
     name, _, rest = spec.partition(":")
     options: dict[str, Any] = {}
@@ -149,35 +304,132 @@ def map_layout(spec: str, seed: int) -> tuple[str, dict[str, Any]]:
             options[key] = a + seed % (b - a + 1)
             continue
         options[key] = agents.parse_spec(f"x:{key}={val}")[1][key]
+    if is_map_file(name) and set(options) - {"cell_size"}:
+        raise ValueError(
+            f"map file {name!r} takes the option cell_size only (metres per cell, default "
+            f"1), got {sorted(options)}"
+        )
     return name, options
 
 
-def make_env(job: Job) -> Any:
-    """The env of ``job``'s episode (pursuer at 1 m/s, the evader at the speed ratio) on
-    the layout its map spec gives its seed (:func:`map_layout`)."""
-    name, options = map_layout(job.map, job.seed)
-    return pursuit_evasion_v0.parallel_env(
-        map=name,
-        map_options=options,
-        max_cycles=job.max_cycles,
-        pursuer_speed=1.0,
-        evader_speed=job.speed_ratio,
-        terminate_on_capture=job.terminate_on_capture,
-        observe_field=job.observe_field,
-        visibility=job.visibility,
-        sensing_radius=job.sensing_radius,
-        observe_last_seen=job.observe_last_seen,
-    )
+def map_config(spec: str, seed: int, root: str | None = None) -> dict[str, Any]:
+    """The ``map`` (and ``map_options``) keys of the env config for the map spec ``spec``
+    and the episode seeded ``seed``: a preset's name and options, or the
+    :class:`~pursuit_env.workspace.Workspace` read from a map file (a relative path is
+    taken from ``root``, default the working directory).
+
+    Raises
+    ------
+    ValueError
+        A bad spec (:func:`map_layout`), or a map file that cannot be read or is refused.
+    """
+    name, options = map_layout(spec, seed)
+    if not is_map_file(name):
+        return {"map": name, "map_options": options}
+    path = Path(name).expanduser()
+    if root is not None:
+        path = Path(root) / path
+    try:
+        return {"map": load_map(path, **options)}
+    except OSError as e:
+        raise ValueError(f"cannot read map file {name!r}: {e.strerror or e}") from None
+
+
+#: Env configuration keys the benchmark sets itself, with where they are given instead.
+OWN_KEYS = {
+    "map": "the maps",
+    "map_options": "the maps (preset:key=value,...)",
+    "map_seeds": "the maps (preset:seed=A..B)",
+    "max_cycles": "max_cycles (--max-cycles)",
+    "terminate_on_capture": "terminate_on_capture (--no-terminate)",
+    "render_mode": "nothing (a benchmark renders no episode)",
+}
+
+#: Env configuration keys that :class:`Job` holds as fields of its own.
+_JOB_KEYS = ("observe_field", "visibility", "sensing_radius", "observe_last_seen")
+
+
+def check_env_kwargs(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """``env_kwargs`` checked: known :class:`EnvConfig` keys not in :data:`OWN_KEYS`, JSON
+    values, each value valid; returned as plain JSON data (tuples become lists).
+
+    Raises
+    ------
+    ValueError
+        Naming the key and what is allowed (the config's own checks for the values).
+    """
+    if not isinstance(env_kwargs, Mapping):
+        raise ValueError(
+            f"must be a mapping of env configuration keys, got {type(env_kwargs).__name__}"
+        )
+    allowed = [f.name for f in fields(EnvConfig) if f.name not in OWN_KEYS]
+    for key in env_kwargs:
+        if key in OWN_KEYS:
+            raise ValueError(f"{key!r} is set by {OWN_KEYS[key]}, not here")
+        if key not in allowed:
+            raise ValueError(
+                f"unknown env configuration key {key!r}; allowed: {', '.join(allowed)}"
+            )
+    try:
+        plain = json.loads(json.dumps(dict(env_kwargs), allow_nan=False))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"values must be JSON data (numbers, strings, lists, ...): {e}") from None
+    try:
+        EnvConfig(**plain)
+    except (TypeError, ValueError) as e:
+        raise ValueError(str(e)) from None
+    return plain
+
+
+def _fastest(speed: Any) -> float:
+    return float(max(speed)) if isinstance(speed, list | tuple) else float(speed)
+
+
+def env_config(job: Job, root: str | None = None) -> dict[str, Any]:
+    """The keyword arguments of ``job``'s env (:class:`pursuit_env.config.EnvConfig`).
+
+    The pursuers run ``pursuer_speed`` of ``job.env_kwargs`` (default 1 m/s) and the
+    evaders ``speed_ratio`` times the fastest pursuer's speed, unless ``job.env_kwargs``
+    gives ``evader_speed``.
+    """
+    bad = sorted(set(job.env_kwargs) & (set(OWN_KEYS) | set(_JOB_KEYS)))
+    if bad:
+        raise ValueError(f"Job.env_kwargs holds {bad}, which the Job sets itself")
+    cfg: dict[str, Any] = {
+        **map_config(job.map, job.seed, root),
+        "max_cycles": job.max_cycles,
+        "terminate_on_capture": job.terminate_on_capture,
+        "observe_field": job.observe_field,
+        "visibility": job.visibility,
+        "sensing_radius": job.sensing_radius,
+        "observe_last_seen": job.observe_last_seen,
+        "pursuer_speed": 1.0,
+        **job.env_kwargs,
+    }
+    if "evader_speed" not in job.env_kwargs:
+        cfg["evader_speed"] = job.speed_ratio * _fastest(cfg["pursuer_speed"])
+    return cfg
+
+
+def make_env(job: Job, root: str | None = None) -> Any:
+    """The env of ``job``'s episode (:func:`env_config`) on the layout its map spec gives
+    its seed (:func:`map_layout`)."""
+    return pursuit_evasion_v0.parallel_env(**env_config(job, root))
 
 
 def play(job: Job, root: str | None = None) -> Result:
-    """Play one episode of ``job`` (policy paths relative to ``root``, default the cwd)."""
-    env = make_env(job)
-    ep = run_episode(
-        env,
-        {"pursuer_0": build(job.pursuer, root), "evader_0": build(job.evader, root)},
-        seed=job.seed,
-    )
+    """Play one episode of ``job`` (policy and map paths relative to ``root``, default the
+    cwd): one policy per agent, built from the team specs (:func:`team_specs`)."""
+    env = make_env(job, root)
+    cfg = env.config
+    policies = {}
+    for team, spec, n in (
+        ("pursuer", job.pursuer, cfg.n_pursuers),
+        ("evader", job.evader, cfg.n_evaders),
+    ):
+        for k, one in enumerate(team_specs(spec, n)):
+            policies[f"{team}_{k}"] = build(one, root)
+    ep = run_episode(env, policies, seed=job.seed)
     d = ep.min_distance
     cap = ep.capture_time
     return Result(
@@ -244,8 +496,45 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def heatmap(rows: list[dict], path: Path) -> None:
-    """``capture_rate.png``: a heat map of the capture rate per map and speed ratio."""
+def short_label(spec: str, width: int = 20) -> str:
+    """A policy or map spec as a figure label: the class name (a dotted path's last part),
+    then one parameter a line, a ``path`` as its file name, each line wrapped at
+    ``width`` characters; the agents of a team spec one below the other, joined by ``+``."""
+    blocks = []
+    for one in _TEAM_SEPARATOR.split(spec):
+        name, _, rest = one.partition(":")
+        name = Path(name).name if is_map_file(name) else name.rpartition(".")[2]
+        lines = [name]
+        for item in filter(None, rest.split(",")):
+            key, _, val = item.partition("=")
+            lines.append(f"{key}={Path(val).name if key == 'path' else val}")
+        wrapped = [w for ln in lines for w in textwrap.wrap(ln, width, break_on_hyphens=False)]
+        blocks.append("\n".join(wrapped or [one]))
+    return "\n+ ".join(blocks)
+
+
+def heatmap(rows: list[dict], path: Path, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
+    """The capture rate of every cell as a heat map: a panel per map and speed ratio,
+    pursuers down, evaders across, each cell its rate and Wilson 95% interval
+    (``0.45 [0.25, 0.66]``), the episodes per cell in the caption.
+
+    Labels of any length stay readable (:func:`short_label`: wrapped, one parameter a
+    line, paths as file names); the figure grows with them.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`summarise` rows.
+    path : Path
+        Where it goes; its suffix is replaced by each of ``formats``.
+    formats : sequence of str
+        File types for matplotlib (``"png"`` at 200 dpi, ``"pdf"``, ``"svg"``, ...).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -254,28 +543,61 @@ def heatmap(rows: list[dict], path: Path) -> None:
     panels = sorted({(r["map"], r["speed_ratio"]) for r in rows})
     pursuers = list(dict.fromkeys(r["pursuer"] for r in rows))
     evaders = list(dict.fromkeys(r["evader"] for r in rows))
+    ylabels = [short_label(p) for p in pursuers]
+    xlabels = [short_label(e, 14) for e in evaders]
+    char = 0.065  # inches per character at 7 pt
+    ylab_w = max(len(ln) for lab in ylabels for ln in lab.split("\n")) * char + 0.5
+    xlab_h = max(lab.count("\n") + 1 for lab in xlabels) * 0.13 + 0.45
+    cell_w = max(1.0, max(len(ln) for lab in xlabels for ln in lab.split("\n")) * char + 0.1)
+    cell_h = max(0.6, max(lab.count("\n") + 1 for lab in ylabels) * 0.13 + 0.15)
+    panel_w = cell_w * len(evaders)
     fig, axes = plt.subplots(
         1,
         len(panels),
-        figsize=(1.6 + 1.3 * len(evaders) * len(panels), 1.2 + 0.5 * len(pursuers)),
+        figsize=(
+            ylab_w + (panel_w + 0.25) * len(panels) + 1.1,
+            1.0 + xlab_h + cell_h * len(pursuers),
+        ),
         squeeze=False,
         constrained_layout=True,
     )
-    for ax, (m, ratio) in zip(axes[0], panels, strict=True):
+    im = None
+    for k, (ax, (m, ratio)) in enumerate(zip(axes[0], panels, strict=True)):
         grid = np.full((len(pursuers), len(evaders)), np.nan)
+        text = {}
         for r in rows:
             if (r["map"], r["speed_ratio"]) == (m, ratio):
-                grid[pursuers.index(r["pursuer"]), evaders.index(r["evader"])] = r["capture_rate"]
-        im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn")
-        for (i, j), v in np.ndenumerate(grid):
-            if np.isfinite(v):
-                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
-        ax.set_xticks(range(len(evaders)), evaders, rotation=30, ha="right", fontsize=8)
-        ax.set_yticks(range(len(pursuers)), pursuers, fontsize=8)
-        ax.set_title(f"{m}, v_e/v_p = {ratio:g}", fontsize=9)
-    fig.colorbar(im, ax=axes[0].tolist(), label="capture rate", shrink=0.8)
-    fig.savefig(path, dpi=110)
+                i, j = pursuers.index(r["pursuer"]), evaders.index(r["evader"])
+                grid[i, j] = r["capture_rate"]
+                text[i, j] = (
+                    f"{r['capture_rate']:.2f}\n"
+                    f"[{r['capture_rate_lo']:.2f}, {r['capture_rate_hi']:.2f}]"
+                )
+        im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+        for (i, j), t in text.items():
+            ax.text(j, i, t, ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(evaders)), xlabels, fontsize=7)
+        ax.set_yticks(range(len(pursuers)), ylabels if k == 0 else [], fontsize=7)
+        ax.set_xlabel("evader", fontsize=8)
+        if k == 0:
+            ax.set_ylabel("pursuer", fontsize=8)
+        ax.set_title(
+            "\n".join(textwrap.wrap(f"{short_label(m, 40)}, v_e / v_p = {ratio:g}", 34)),
+            fontsize=8,
+        )
+    fig.colorbar(im, ax=axes[0].tolist(), label="capture rate", shrink=0.9)
+    ns = sorted({r["episodes"] for r in rows})
+    n = f"{ns[0]}" if len(ns) == 1 else f"{ns[0]}-{ns[-1]}"
+    fig.suptitle(
+        f"Capture rate with its Wilson 95% interval; n = {n} episodes per cell", fontsize=9
+    )
+    out = []
+    for fmt in formats:
+        target = Path(path).with_suffix(f".{fmt}")
+        fig.savefig(target, dpi=200 if fmt == "png" else None)
+        out.append(target)
     plt.close(fig)
+    return out
 
 
 # --- episodes.csv ---------------------------------------------------------------------------
@@ -376,6 +698,12 @@ def spec_identity(spec: str, root: str) -> tuple:
     return (name, frozenset(items))
 
 
+def team_identity(spec: str, n: int, root: str) -> tuple:
+    """What makes two team specs the same team: :func:`spec_identity` of each agent's spec
+    (so for a team of two, ``A`` is ``A+A``)."""
+    return tuple(spec_identity(s, root) for s in team_specs(spec, n))
+
+
 # --- running --------------------------------------------------------------------------------
 
 
@@ -431,19 +759,21 @@ def run_ray(
     address: str | None = None,
     ship_code: bool = False,
     on_result: Callable[[Result], None] | None = None,
+    root: str | None = None,
 ) -> tuple[list[Result], int]:
     """Play ``jobs`` as Ray tasks (one CPU each); results in job order, and the CPUs used.
 
     Connects to ``address`` (a running cluster) or starts a local instance with
     ``num_cpus`` CPUs, and shuts down what it started. ``on_result`` is called as each
-    episode finishes (in the order they finish).
+    episode finishes (in the order they finish). Relative paths in the specs are taken
+    from ``root`` (default the working directory); on a cluster every node must see them.
     """
     from agents.rllib import init_ray
 
     ray, started = init_ray(address, num_cpus, ship_code=ship_code, rllib=False)
     try:
         task = ray.remote(num_cpus=1)(play_task)
-        root = os.getcwd()
+        root = os.getcwd() if root is None else root
         refs = [task.remote(asdict(j), root) for j in jobs]
         index = {ref: i for i, ref in enumerate(refs)}
         results: list[Result | None] = [None] * len(refs)
@@ -482,3 +812,560 @@ def progress(total: int) -> Any:
                 pass
 
         return _Silent()
+
+
+# --- what a run records -----------------------------------------------------------------------
+
+#: The distributions whose versions :func:`versions` records (None where not installed).
+DISTRIBUTIONS = (
+    "numpy",
+    "scipy",
+    "gymnasium",
+    "pettingzoo",
+    "numba",
+    "matplotlib",
+    "torch",
+    "stable-baselines3",
+    "sb3-contrib",
+    "ray",
+)
+
+
+def versions() -> dict[str, str | None]:
+    """The versions a run depends on: the package, Python, and :data:`DISTRIBUTIONS`
+    (None: not installed). Read from the installed metadata, so nothing is imported."""
+    out: dict[str, str | None] = {
+        "pursuit_env": pursuit_env.__version__,
+        "python": platform.python_version(),
+    }
+    for dist in DISTRIBUTIONS:
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def git_commit() -> dict[str, Any]:
+    """The git commit of the code that runs: ``{"commit": sha, "dirty": bool}`` (dirty:
+    tracked files differ from the commit), or ``{"commit": None, "reason": why}`` when the
+    package is not a git checkout (an installed package) or git cannot tell."""
+    src = Path(agents.__file__).resolve().parent.parent
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            ["git", "-C", str(src), *args], capture_output=True, text=True, timeout=20
+        )
+
+    try:
+        top = git("rev-parse", "--show-toplevel")
+        if top.returncode != 0 or Path(top.stdout.strip()).resolve() != src:
+            return {"commit": None, "reason": f"not a git checkout (the package is at {src})"}
+        head = git("rev-parse", "HEAD")
+        status = git("status", "--porcelain", "--untracked-files=no")
+    except FileNotFoundError:
+        return {"commit": None, "reason": "git is not installed"}
+    except (OSError, subprocess.SubprocessError) as e:
+        return {"commit": None, "reason": f"git failed: {type(e).__name__}: {e}"}
+    if head.returncode != 0:
+        reason = " ".join(head.stderr.split()) or "no commit"
+        return {"commit": None, "reason": f"git rev-parse HEAD failed: {reason}"}
+    return {"commit": head.stdout.strip(), "dirty": bool(status.stdout.strip())}
+
+
+def _config_record(env: Any) -> dict[str, Any]:
+    """An env's configuration as JSON data (a map file's Workspace as its name)."""
+    out = {}
+    for k, v in vars(env.config).items():
+        out[k] = v.name if hasattr(v, "occupancy") else v
+    return out
+
+
+# --- the run -----------------------------------------------------------------------------------
+
+
+@dataclass
+class BenchmarkResult:
+    """What :func:`run_benchmark` returns.
+
+    Attributes
+    ----------
+    episodes : list of Result
+        Every episode of the matrix, in its order (pursuer, evader, map, ratio, seed).
+    summary : list of dict
+        One row per cell (:func:`summarise`).
+    metadata : dict
+        What ``metadata.json`` holds (also without an ``out_dir``).
+    played, kept : int
+        Episodes played by this call, and kept from an earlier run (``resume``).
+    elapsed_s : float
+    out_dir : Path or None
+    ray_cpus : int
+        The CPUs of the Ray cluster (``backend="ray"``), else 0.
+    """
+
+    episodes: list[Result]
+    summary: list[dict]
+    metadata: dict
+    played: int
+    kept: int
+    elapsed_s: float
+    out_dir: Path | None = None
+    ray_cpus: int = 0
+
+    @property
+    def table(self) -> str:
+        """The summary as a Markdown table (``summary.md``)."""
+        return markdown(self.summary)
+
+
+#: Episode settings added after runs were made, with what a run without them played.
+LATER_KEYS = {
+    "observe_field": False,
+    "visibility": "full",
+    "sensing_radius": None,
+    "observe_last_seen": False,
+    "env_kwargs": {},
+}
+
+#: The files of a finished run besides episodes.csv and metadata.json.
+TABLE_FILES = ("summary.csv", "summary.md", "capture_rate.png", "capture_rate.pdf")
+
+
+def _error(argument: str | None, message: str) -> BenchmarkArgumentError:
+    return BenchmarkArgumentError(argument, " ".join(message.split()))
+
+
+def _why(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    if isinstance(e, ValueError | TypeError):
+        return text or type(e).__name__
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def _refuse_duplicates(argument: str, values: Sequence, identity: Callable = lambda v: v) -> None:
+    first: dict = {}
+    for v in values:
+        k = identity(v)
+        if k in first:
+            a, b = (f"{x:g}" if isinstance(x, float) else repr(x) for x in (first[k], v))
+            same = f"{b} is given twice" if a == b else f"{a} and {b} are the same"
+            raise _error(
+                argument,
+                f"{same}; give each once (a repeated value would count a cell's episodes twice)",
+            )
+        first[k] = v
+
+
+def _count(argument: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        raise _error(argument, f"must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _check_speed_ratios(
+    speed_ratios: Sequence[float] | None, env_kwargs: Mapping[str, Any]
+) -> list[float]:
+    """The speed ratios of the run (see the module docstring for the precedence)."""
+    if "evader_speed" in env_kwargs:
+        if speed_ratios is not None:
+            raise _error(
+                "speed_ratios",
+                "conflicts with evader_speed in env_kwargs: both set the evader speed; give "
+                "speed ratios (times the pursuer speed) or evader_speed, not both",
+            )
+        return [
+            _fastest(env_kwargs["evader_speed"]) / _fastest(env_kwargs.get("pursuer_speed", 1.0))
+        ]
+    ratios = [1.0] if speed_ratios is None else list(speed_ratios)
+    if not ratios:
+        raise _error("speed_ratios", "needs at least one ratio")
+    for r in ratios:
+        if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r) or r <= 0:
+            raise _error("speed_ratios", f"must be finite numbers > 0, got {r!r}")
+    return [float(r) for r in ratios]
+
+
+def _check_policies(
+    option: str,
+    team: str,
+    specs: Sequence[str],
+    n: int,
+    envs: Mapping[str, Any],
+    root: str,
+    seed_offset: int,
+) -> None:
+    """Every team spec parses, fits the team, builds, plays ``team`` and resets on each map."""
+    built: dict[str, Any] = {}
+    for spec in specs:
+        try:
+            per_agent = team_specs(spec, n)
+        except ValueError as e:
+            raise _error(option, f"{e} ({team}s: n_{team}s={n})") from None
+        for k, one in enumerate(per_agent):
+            if one not in built:
+                where = f"{spec}" if one == spec else f"{spec}: {one}"
+                try:
+                    policy = build(one, root)
+                except Exception as e:  # a class of one's own may raise anything
+                    raise _error(option, f"{where}: {_why(e)}") from None
+                plays = getattr(policy, "team", "any")
+                if plays not in ("any", team):
+                    raise _error(option, f"{where} plays the {plays} team, not the {team}s")
+                built[one] = policy
+            for m, env in envs.items():  # parameters some policies check only at reset
+                env.reset(seed=seed_offset)
+                try:
+                    built[one].reset(env, f"{team}_{k}", rng=np.random.default_rng(0))
+                except Exception as e:
+                    raise _error(option, f"{one} on map {m}: {_why(e)}") from None
+
+
+def _make_out_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise _error("out_dir", f"cannot create {str(out)!r}: {e.strerror or e}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise _error("out_dir", f"{str(out)!r} is not writable")
+
+
+def _resume_from(
+    settings: dict, out: Path, jobs: list[Job]
+) -> tuple[dict[EpisodeKey, Result], list[dict]]:
+    """The episodes ``resume`` keeps, and the earlier runs from metadata.json."""
+    log, meta_path = out / "episodes.csv", out / "metadata.json"
+    if not log.exists():
+        return {}, []
+    try:
+        old = read_episodes(log)
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise _error("resume", str(e)) from None
+    if not old:
+        return {}, []
+    try:
+        meta = json.loads(meta_path.read_text())
+        recorded = meta["episode_settings"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise _error(
+            "resume",
+            f"{meta_path} does not say how the episodes in {log} were played "
+            f"({type(e).__name__}: {e}); use another output folder",
+        ) from None
+    differ = [
+        f"{k}={recorded.get(k, LATER_KEYS.get(k))!r} there, {v!r} here"
+        for k, v in settings.items()
+        if recorded.get(k, LATER_KEYS.get(k)) != v
+    ]
+    if differ:
+        raise _error(
+            "resume",
+            f"{log} was played with other settings ({'; '.join(differ)}); resume with the "
+            "same ones or use another output folder",
+        )
+    wanted = {episode_key(j) for j in jobs}
+    extra = [r for r in old if episode_key(r) not in wanted]
+    if extra:
+        raise _error(
+            "resume",
+            f"{log} holds {len(extra)} episode(s) this run would not play, e.g. "
+            f"{describe(extra[0])}; resume with arguments that include them",
+        )
+    runs = meta.get("runs", [])
+    return {episode_key(r): r for r in old}, runs if isinstance(runs, list) else []
+
+
+def _refuse_to_replace_unfinished(out: Path) -> None:
+    log = out / "episodes.csv"
+    try:
+        status = json.loads((out / "metadata.json").read_text())["runs"][-1]["status"]
+        n = log.read_bytes().count(b"\n") - 1
+    except (OSError, ValueError, KeyError, IndexError, TypeError):
+        return
+    if status != "complete" and n > 0:
+        raise _error(
+            "out_dir",
+            f"{log} holds {n} episode(s) of an unfinished run ({status}); pass --resume to play "
+            "the rest, or remove it to start again",
+        )
+
+
+def run_benchmark(
+    pursuers: Sequence[str] = ("WavePursuer", "HarmonicPursuer"),
+    evaders: Sequence[str] = ("HarmonicEvader", "RandomEvader"),
+    maps: Sequence[str] = ("cluttered",),
+    *,
+    seeds: int = 10,
+    seed_offset: int = 0,
+    speed_ratios: Sequence[float] | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    max_cycles: int = 500,
+    terminate_on_capture: bool = True,
+    processes: int = 1,
+    backend: str = "process",
+    address: str | None = None,
+    ship_code: bool = False,
+    out_dir: str | Path | None = None,
+    resume: bool = False,
+    plot: bool = True,
+    figure_formats: Sequence[str] = ("png", "pdf"),
+    progress_bar: bool = False,
+    root: str | Path | None = None,
+    command: str | None = None,
+) -> BenchmarkResult:
+    """Play the matrix pursuers x evaders x maps x speed ratios x seeds and summarise it.
+
+    Every argument is checked before the first episode (each policy is built and reset on
+    each map); a bad one raises :class:`BenchmarkArgumentError` naming it and what is
+    allowed. Seeds are ``seed_offset .. seed_offset + seeds - 1`` in every cell.
+
+    Parameters
+    ----------
+    pursuers, evaders : sequence of str
+        Team specs: a policy spec (``Name:key=value,...`` or ``package.module.Class:...``)
+        for every agent of the team, or one per agent joined by ``+``
+        (:func:`team_specs`). Each is a row (a column) of the tables.
+    maps : sequence of str
+        Map specs: presets with options, families of layouts, or ``.txt`` / ``.png`` /
+        ``.npy`` files (:func:`map_layout`).
+    seeds : int
+        Episodes per cell.
+    seed_offset : int
+        The first seed.
+    speed_ratios : sequence of float, optional
+        Evader speed over pursuer speed, one cell each (default ``[1]``). Refused together
+        with ``evader_speed`` in ``env_kwargs``.
+    env_kwargs : mapping, optional
+        Env configuration keys (:class:`pursuit_env.config.EnvConfig`) but
+        :data:`OWN_KEYS`: ``n_pursuers``, ``n_evaders``, ``pursuer_speed``,
+        ``evader_speed``, ``dt``, ``capture_radius``, ``n_rays``, ``observe_field``,
+        ``visibility``, ...
+    max_cycles : int
+        Steps per episode.
+    terminate_on_capture : bool
+        False keeps a captured evader playing (lock experiments).
+    processes : int
+        1 plays in this process; more, in a pool of fresh worker processes; with
+        ``backend="ray"``, the CPUs of a new local Ray instance.
+    backend : {"process", "ray"}
+    address : str, optional
+        With ``backend="ray"``: a running cluster to join.
+    ship_code : bool
+        With ``backend="ray"``: upload the packages to the cluster's workers.
+    out_dir : str or Path, optional
+        Where the files go (``episodes.csv`` as episodes finish, then ``summary.csv``,
+        ``summary.md``, the heat map and ``metadata.json``); None writes nothing.
+    resume : bool
+        Play only the episodes not yet in ``out_dir/episodes.csv`` (same settings).
+        Without it, a finished run there is replaced and an unfinished one refused.
+    plot : bool
+        Write the heat map (:func:`heatmap`, needs matplotlib) in ``figure_formats``.
+    progress_bar : bool
+        A progress bar on stderr.
+    root : str or Path, optional
+        Where relative ``path=`` values and map files are taken from (default the
+        working directory).
+    command : str, optional
+        The command line recorded in ``metadata.json``.
+
+    Returns
+    -------
+    BenchmarkResult
+
+    Raises
+    ------
+    BenchmarkArgumentError
+        A bad argument (nothing was played).
+    EpisodeFailed
+        An episode raised; the finished ones are kept.
+    KeyboardInterrupt
+        Interrupted; the finished ones are kept (``metadata.json`` says so).
+    """
+    root = os.getcwd() if root is None else str(root)
+    pursuers, evaders, maps = list(pursuers), list(evaders), list(maps)
+    for argument, values in (("pursuers", pursuers), ("evaders", evaders), ("maps", maps)):
+        if not values or not all(isinstance(v, str) for v in values):
+            raise _error(argument, f"must be a non-empty list of specs (strings), got {values!r}")
+    seeds = _count("seeds", seeds, 1)
+    seed_offset = _count("seed_offset", seed_offset, 0)
+    max_cycles = _count("max_cycles", max_cycles, 1)
+    processes = _count("processes", processes, 1)
+    if backend not in ("process", "ray"):
+        raise _error("backend", f"must be 'process' or 'ray', got {backend!r}")
+    if backend != "ray" and (address or ship_code):
+        raise _error("backend", "address and ship_code go with the ray backend")
+    if backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise _error("backend", "ray needs the 'ray' extra (pip install 'pursuit-env[ray]')")
+    if resume and out_dir is None:
+        raise _error("resume", "needs an out_dir with the episodes to resume")
+    try:
+        env_kwargs = check_env_kwargs({} if env_kwargs is None else env_kwargs)
+    except ValueError as e:
+        raise _error("env_kwargs", str(e)) from None
+    ratios = _check_speed_ratios(speed_ratios, env_kwargs)
+    job_keys = {k: env_kwargs[k] for k in _JOB_KEYS if k in env_kwargs}
+    rest = {k: v for k, v in env_kwargs.items() if k not in _JOB_KEYS}
+    n_pursuers = env_kwargs.get("n_pursuers", 1)
+    n_evaders = env_kwargs.get("n_evaders", 1)
+
+    def job(p: str, e: str, m: str, r: float, seed: int) -> Job:
+        return Job(p, e, m, r, seed, max_cycles, terminate_on_capture, **job_keys, env_kwargs=rest)
+
+    for argument, team, specs, n in (
+        ("pursuers", "pursuer", pursuers, n_pursuers),
+        ("evaders", "evader", evaders, n_evaders),
+    ):
+        for spec in specs:
+            try:
+                for one in team_specs(spec):
+                    agents.parse_spec(one)
+            except ValueError as e:
+                raise _error(argument, str(e)) from None
+        try:
+            _refuse_duplicates(argument, specs, lambda s: team_identity(s, n, root))  # noqa: B023
+        except ValueError as e:
+            if isinstance(e, BenchmarkArgumentError):
+                raise
+            raise _error(argument, f"{e} ({team}s: n_{team}s={n})") from None
+    _refuse_duplicates("maps", maps)
+    _refuse_duplicates("speed_ratios", ratios)
+    envs: dict[str, Any] = {}
+    configs = []
+    for m in maps:
+        try:
+            name, options = map_layout(m, seed_offset)
+            if not is_map_file(name):
+                make_map(name, **options)
+        except (TypeError, ValueError) as e:
+            raise _error("maps", str(e)) from None
+        for r in ratios:
+            try:
+                env = make_env(job("", "", m, r, seed_offset), root)
+                env.reset(seed=seed_offset)
+            except (TypeError, ValueError, RuntimeError) as e:
+                arg = "maps" if is_map_file(name) else None
+                raise _error(arg, f"map {m!r} at speed ratio {r:g}: {e}") from None
+            envs.setdefault(m, env)
+            configs.append({"map": m, "speed_ratio": r, "config": _config_record(env)})
+    _check_policies("pursuers", "pursuer", pursuers, n_pursuers, envs, root, seed_offset)
+    _check_policies("evaders", "evader", evaders, n_evaders, envs, root, seed_offset)
+
+    jobs = [
+        job(p, e, m, r, seed_offset + s)
+        for p, e, m, r in itertools.product(pursuers, evaders, maps, ratios)
+        for s in range(seeds)
+    ]
+    settings = {
+        "max_cycles": max_cycles,
+        "terminate_on_capture": terminate_on_capture,
+        "observe_field": job_keys.get("observe_field", False),
+        "visibility": job_keys.get("visibility", "full"),
+        "sensing_radius": job_keys.get("sensing_radius"),
+        "observe_last_seen": job_keys.get("observe_last_seen", False),
+        "pursuer_speed": env_kwargs.get("pursuer_speed", 1.0),
+        "pursuit_env": pursuit_env.__version__,
+        "env_kwargs": rest,
+    }
+    out = None if out_dir is None else Path(out_dir)
+    done: dict[EpisodeKey, Result] = {}
+    runs: list[dict] = []
+    if out is not None:
+        _make_out_dir(out)
+        if resume:
+            done, runs = _resume_from(settings, out, jobs)
+        else:
+            _refuse_to_replace_unfinished(out)
+    todo = [j for j in jobs if episode_key(j) not in done]
+    kept = len(done)
+    run: dict[str, Any] = {
+        "command": command,
+        "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "episodes": len(jobs),
+        "kept": kept,
+        "played": 0,
+        "status": "running",
+        "elapsed_s": 0.0,
+        "benchmark": {
+            "pursuers": pursuers,
+            "evaders": evaders,
+            "maps": maps,
+            "speed_ratios": ratios,
+            "seeds": seeds,
+            "seed_offset": seed_offset,
+            "backend": backend,
+            "processes": processes,
+        },
+        "versions": versions(),
+        "git": git_commit(),
+    }
+    runs.append(run)
+
+    def metadata() -> dict:
+        return {"episode_settings": settings, "env_configs": configs, "runs": runs}
+
+    def save_metadata(**update: Any) -> None:
+        run.update(update)
+        if out is not None:
+            write_json(out / "metadata.json", metadata())
+
+    t0 = time.perf_counter()
+    fh = None
+    if out is not None:
+        for name in TABLE_FILES:  # the tables of another run
+            (out / name).unlink(missing_ok=True)
+        save_metadata()
+        fh = open(out / "episodes.csv", "a" if done else "w", newline="", encoding="utf-8")
+    bar = progress(len(todo)) if progress_bar else None
+    ray_cpus = 0
+    failures: Failures = []
+    try:
+        writer = None if fh is None else csv.DictWriter(fh, fieldnames=COLUMNS)
+        if writer is not None and not done:
+            writer.writeheader()
+            fh.flush()
+
+        def record(r: Result) -> None:
+            if writer is not None:
+                writer.writerow(asdict(r))
+                fh.flush()  # an interrupt or a late error keeps it
+            done[episode_key(r)] = r
+            run["played"] += 1
+            if bar is not None:
+                bar.update(1)
+
+        try:
+            if backend == "ray":
+                try:
+                    _, ray_cpus = run_ray(todo, processes, address, ship_code, record, root)
+                except ImportError:
+                    save_metadata(status="failed", elapsed_s=time.perf_counter() - t0)
+                    raise
+                except Exception as e:  # a task failed: stop, keep what finished
+                    failures = [(None, e)]
+            else:
+                failures = run_local(todo, processes, root, record)
+        except KeyboardInterrupt:
+            save_metadata(status="interrupted", elapsed_s=time.perf_counter() - t0)
+            raise BenchmarkInterrupted(len(done), len(jobs)) from None
+    finally:
+        if bar is not None:
+            bar.close()
+        if fh is not None:
+            fh.close()
+    elapsed = time.perf_counter() - t0
+    if failures:
+        save_metadata(status="failed", elapsed_s=elapsed)
+        raise EpisodeFailed(failures, len(done), len(jobs))
+    results = [done[episode_key(j)] for j in jobs]
+    rows = summarise(results)
+    if out is not None:
+        write_episodes(out / "episodes.csv", results)  # the matrix's order
+        with open(out / "summary.csv", "w", newline="", encoding="utf-8") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        (out / "summary.md").write_text(markdown(rows) + "\n")
+        if plot:
+            heatmap(rows, out / "capture_rate.png", figure_formats)
+    save_metadata(status="complete", elapsed_s=elapsed)
+    return BenchmarkResult(results, rows, metadata(), len(todo), kept, elapsed, out, ray_cpus)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import csv
 import json
+import platform
+import re
 import shutil
 import signal
 import subprocess
@@ -14,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_scripts import ROOT, run_script
 
@@ -273,10 +276,23 @@ def test_metadata_is_standard_json(tmp_path):
         "observe_last_seen": False,
         "pursuer_speed": 1.0,
         "pursuit_env": meta["episode_settings"]["pursuit_env"],
+        "env_kwargs": {},
     }
     (run,) = meta["runs"]
     assert run["status"] == "complete" and run["episodes"] == run["played"] == 6
     assert run["command"].startswith("python scripts/benchmark.py --pursuers PurePursuit")
+    # the versions, the code's commit and each map's env configuration
+    import pursuit_env
+
+    assert run["versions"]["pursuit_env"] == pursuit_env.__version__
+    assert run["versions"]["python"] == platform.python_version()
+    assert run["versions"]["numpy"] == np.__version__
+    assert {"scipy", "gymnasium", "pettingzoo", "numba", "torch"} <= set(run["versions"])
+    assert re.fullmatch(r"[0-9a-f]{40}", run["git"]["commit"]) and "dirty" in run["git"]
+    (config,) = meta["env_configs"]
+    assert (config["map"], config["speed_ratio"]) == ("open", 1.0)
+    assert config["config"]["max_cycles"] == 40 and config["config"]["dt"] == 0.1
+    assert config["config"]["evader_speed"] == [1.0]
 
 
 WIDE_MODEL = """
