@@ -151,7 +151,8 @@ def policy_class(name: str) -> type:
         reason = " ".join(f"{type(e).__name__}: {e}".split())
         raise ValueError(
             f"policy {name!r}: cannot import module {module_name!r} ({reason}); a dotted "
-            "path must name a module importable from here (installed, or on PYTHONPATH)"
+            "path must name an importable module (installed, on PYTHONPATH, or in the "
+            "folder the benchmark runs in)"
         ) from e
     if not hasattr(module, attr):
         found = sorted(

@@ -209,12 +209,16 @@ def episode_key(x: Job | Result) -> EpisodeKey:
 
 def build(spec: str, root: str | None = None) -> Policy:
     """The policy of one agent's ``spec``; with ``root``, a relative ``path=`` is taken
-    from ``root``."""
+    from ``root``, and a dotted path (``package.module.Class``) is imported with ``root``
+    at the end of ``sys.path`` (so a module in the folder the benchmark runs in is found,
+    in worker processes too; installed modules of the same name come first)."""
     if root is None:
         return agents.from_spec(spec)
     name, kwargs = agents.parse_spec(spec)
     if "path" in kwargs:
         kwargs["path"] = str(Path(root) / Path(kwargs["path"]).expanduser())
+    if name not in agents.POLICIES and "." in name and str(root) not in sys.path:
+        sys.path.append(str(root))
     return agents.make_policy(name, **kwargs)
 
 
@@ -544,7 +548,7 @@ def heatmap(rows: list[dict], path: Path, formats: Sequence[str] = ("png", "pdf"
     pursuers = list(dict.fromkeys(r["pursuer"] for r in rows))
     evaders = list(dict.fromkeys(r["evader"] for r in rows))
     ylabels = [short_label(p) for p in pursuers]
-    xlabels = [short_label(e, 14) for e in evaders]
+    xlabels = [short_label(e, 22) for e in evaders]
     char = 0.065  # inches per character at 7 pt
     ylab_w = max(len(ln) for lab in ylabels for ln in lab.split("\n")) * char + 0.5
     xlab_h = max(lab.count("\n") + 1 for lab in xlabels) * 0.13 + 0.45
@@ -574,18 +578,26 @@ def heatmap(rows: list[dict], path: Path, formats: Sequence[str] = ("png", "pdf"
                     f"[{r['capture_rate_lo']:.2f}, {r['capture_rate_hi']:.2f}]"
                 )
         im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
-        for (i, j), t in text.items():
-            ax.text(j, i, t, ha="center", va="center", fontsize=7)
+        for (i, j), t in text.items():  # white where the colour map is dark
+            dark = grid[i, j] < 0.2 or grid[i, j] > 0.85
+            ax.text(j, i, t, ha="center", va="center", fontsize=7, color="w" if dark else "k")
         ax.set_xticks(range(len(evaders)), xlabels, fontsize=7)
         ax.set_yticks(range(len(pursuers)), ylabels if k == 0 else [], fontsize=7)
         ax.set_xlabel("evader", fontsize=8)
         if k == 0:
             ax.set_ylabel("pursuer", fontsize=8)
         ax.set_title(
-            "\n".join(textwrap.wrap(f"{short_label(m, 40)}, v_e / v_p = {ratio:g}", 34)),
+            "\n".join(
+                [
+                    *textwrap.wrap(", ".join(short_label(m, 60).split("\n")), 40),
+                    f"$v_e / v_p$ = {ratio:g}",
+                ]
+            ),
             fontsize=8,
         )
-    fig.colorbar(im, ax=axes[0].tolist(), label="capture rate", shrink=0.9)
+    bar = fig.colorbar(im, ax=axes[0].tolist(), shrink=0.9)
+    bar.set_label("capture rate", fontsize=8)
+    bar.ax.tick_params(labelsize=7)
     ns = sorted({r["episodes"] for r in rows})
     n = f"{ns[0]}" if len(ns) == 1 else f"{ns[0]}-{ns[-1]}"
     fig.suptitle(
