@@ -517,6 +517,16 @@ def short_label(spec: str, width: int = 20) -> str:
     return "\n+ ".join(blocks)
 
 
+def _distinct_labels(specs: Sequence[str], width: int) -> list[str]:
+    """:func:`short_label` of each spec, or the whole spec wrapped where two would read
+    the same (``path=a/model.zip`` and ``path=b/model.zip``)."""
+    labels = [short_label(s, width) for s in specs]
+    return [
+        lab if labels.count(lab) == 1 else "\n".join(textwrap.wrap(s, width)) or s
+        for s, lab in zip(specs, labels, strict=True)
+    ]
+
+
 def heatmap(rows: list[dict], path: Path, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
     """The capture rate of every cell as a heat map: a panel per map and speed ratio,
     pursuers down, evaders across, each cell its rate and Wilson 95% interval
@@ -547,8 +557,8 @@ def heatmap(rows: list[dict], path: Path, formats: Sequence[str] = ("png", "pdf"
     panels = sorted({(r["map"], r["speed_ratio"]) for r in rows})
     pursuers = list(dict.fromkeys(r["pursuer"] for r in rows))
     evaders = list(dict.fromkeys(r["evader"] for r in rows))
-    ylabels = [short_label(p) for p in pursuers]
-    xlabels = [short_label(e, 22) for e in evaders]
+    ylabels = _distinct_labels(pursuers, 20)
+    xlabels = _distinct_labels(evaders, 22)
     char = 0.065  # inches per character at 7 pt
     ylab_w = max(len(ln) for lab in ylabels for ln in lab.split("\n")) * char + 0.5
     xlab_h = max(lab.count("\n") + 1 for lab in xlabels) * 0.13 + 0.45
@@ -590,7 +600,7 @@ def heatmap(rows: list[dict], path: Path, formats: Sequence[str] = ("png", "pdf"
             "\n".join(
                 [
                     *textwrap.wrap(", ".join(short_label(m, 60).split("\n")), 40),
-                    f"$v_e / v_p$ = {ratio:g}",
+                    f"v_e / v_p = {ratio:g}",
                 ]
             ),
             fontsize=8,

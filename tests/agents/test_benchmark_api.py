@@ -264,6 +264,8 @@ def test_the_heat_map_is_a_png_and_a_pdf_with_intervals_and_readable_labels(tmp_
     assert (
         bm.short_label("pkg.mod.MyPursuer:gain=2+PurePursuit") == "MyPursuer\ngain=2\n+ PurePursuit"
     )
+    same = ["LearnedPolicy:path=a/model.zip", "LearnedPolicy:path=b/model.zip", "PurePursuit"]
+    assert bm._distinct_labels(same, 40) == same  # two that would shorten alike stay whole
     rows = [
         {"pursuer": p, "evader": long, "map": "maps/floor.png:cell_size=0.5", "speed_ratio": 1.0,
          "episodes": 20, "capture_rate": 0.45, "capture_rate_lo": 0.25, "capture_rate_hi": 0.66}
