@@ -177,21 +177,22 @@ def policy_class(name: str) -> type:
     return cls
 
 
-def policy_parameters(cls: type) -> list[str] | None:
-    """The keyword parameters ``cls(...)`` takes, following ``**kwargs`` up the class's
-    parents (``WavePursuer`` passes them on to its base); None when an ``__init__`` that
-    takes ``**kwargs`` is the last one found (anything may then be accepted)."""
+def _parameters(cls: type) -> tuple[list[str], bool]:
+    """The keyword parameters of ``cls(...)`` found along its ``__init__`` chain, and
+    whether the chain ends open: in an ``__init__`` taking ``**kwargs`` with no parent
+    ``__init__`` but ``object``'s (it may then use them itself), or one without a
+    signature."""
     names: list[str] = []
     for klass in cls.__mro__:
         init = vars(klass).get("__init__")
         if init is None:
             continue
         if klass is object:
-            return names
+            return names, bool(names) or cls.__init__ is not object.__init__
         try:
             params = inspect.signature(init).parameters.values()
         except (TypeError, ValueError):  # a builtin or extension type: no signature
-            return None
+            return names, True
         open_ = False
         for p in list(params)[1:]:  # not self
             if p.kind is p.VAR_KEYWORD:
@@ -199,25 +200,37 @@ def policy_parameters(cls: type) -> list[str] | None:
             elif p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in names:
                 names.append(p.name)
         if not open_:
-            return names
-    return names
+            return names, False
+    return names, True
+
+
+def policy_parameters(cls: type) -> list[str] | None:
+    """The keyword parameters ``cls(...)`` takes, following ``**kwargs`` up the class's
+    parents (``WavePursuer`` passes them on to its base); None when the chain ends in an
+    ``__init__`` that takes ``**kwargs`` and may use them itself (anything may then be
+    accepted)."""
+    names, open_ = _parameters(cls)
+    return None if open_ else names
+
+
+def _unknown_parameters(name: str, allowed: list[str], unknown: list[str]) -> TypeError:
+    close = difflib.get_close_matches(unknown[0], allowed, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    what = "parameter" if len(unknown) == 1 else "parameters"
+    return TypeError(
+        f"{name} has no {what} {', '.join(map(repr, unknown))}{hint}; allowed: "
+        f"{', '.join(allowed) or 'none'}"
+    )
 
 
 def check_parameters(name: str, cls: type, kwargs: dict[str, Any]) -> None:
     """Raise a TypeError naming the policy, the parameter and the allowed ones when
-    ``kwargs`` holds a parameter ``cls`` does not take (see :func:`policy_parameters`)."""
+    ``kwargs`` holds a parameter ``cls`` does not take (see :func:`policy_parameters`;
+    nothing is checked where that is None)."""
     allowed = policy_parameters(cls)
-    if allowed is None:
-        return
-    unknown = [k for k in kwargs if k not in allowed]
+    unknown = [] if allowed is None else [k for k in kwargs if k not in allowed]
     if unknown:
-        close = difflib.get_close_matches(unknown[0], allowed, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        what = "parameter" if len(unknown) == 1 else "parameters"
-        raise TypeError(
-            f"{name} has no {what} {', '.join(map(repr, unknown))}{hint}; allowed: "
-            f"{', '.join(allowed) or 'none'}"
-        )
+        raise _unknown_parameters(name, allowed, unknown)
 
 
 def make_policy(spec: str | Policy, **kwargs: Any) -> Policy:
@@ -240,4 +253,13 @@ def make_policy(spec: str | Policy, **kwargs: Any) -> Policy:
         return spec
     cls = policy_class(spec)
     check_parameters(spec, cls, kwargs)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except TypeError as e:
+        # An open chain of **kwargs (not checked above) that ended in object.__init__, or
+        # refused a parameter by name: say which ones the signatures show.
+        names, _ = _parameters(cls)
+        unknown = [k for k in kwargs if k not in names]
+        if unknown and ("object.__init__" in str(e) or any(repr(k) in str(e) for k in unknown)):
+            raise _unknown_parameters(spec, names, unknown) from e
+        raise

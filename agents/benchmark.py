@@ -708,10 +708,18 @@ def spec_identity(spec: str, root: str) -> tuple:
     """What makes two policy specs the same policy: the name and the parameters by value
     (``speed=1`` is ``speed=1.0``, the order does not count), a ``path`` resolved.
 
-    A parameter spelled out at its default value is not recognised (that would need every
-    policy's defaults): ``WavePursuer`` and ``WavePursuer:damping=12`` are two policies.
+    A name and the dotted path of the same class are the same (``WavePursuer`` and
+    ``agents.pursuers.WavePursuer``). A parameter spelled out at its default value is not
+    recognised (that would need every policy's defaults): ``WavePursuer`` and
+    ``WavePursuer:damping=12`` are two policies.
     """
     name, kwargs = agents.parse_spec(spec)
+    if name in agents.POLICIES or "." in name:
+        try:
+            cls = agents.policy_class(name)
+            name = f"{cls.__module__}.{cls.__qualname__}"
+        except ValueError:  # refused when the policy is built, with the reason
+            pass
     items = []
     for k, v in kwargs.items():
         if k == "path":

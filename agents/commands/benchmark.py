@@ -289,6 +289,9 @@ def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env benchmark")
             file=sys.stderr,
         )
         return EXIT_FAILED
+    except KeyboardInterrupt:  # before the first episode: nothing to keep
+        print("\ninterrupted before the first episode", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except ImportError as e:  # Ray failing to start
         print(f"{prog}: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2

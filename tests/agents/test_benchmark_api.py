@@ -201,7 +201,7 @@ def test_a_policy_of_ones_own_by_dotted_path(user_module):
     refused("pursuers", "plays the evader team", [f"{user_module}.StandStill"], ["StraightFlee"], ["open"])  # fmt: skip
 
 
-def test_policy_parameters_follow_kwargs_to_the_parents():
+def test_policy_parameters_follow_kwargs_to_the_parents(user_module):
     assert agents.policy_parameters(agents.DiffusionPursuer)[:2] == ["diffusivity", "boundary"]
     with pytest.raises(TypeError, match="DiffusionPursuer has no parameter 'x'; allowed: diffusivity, boundary"):  # fmt: skip
         agents.make_policy("DiffusionPursuer", x=1)
@@ -209,6 +209,21 @@ def test_policy_parameters_follow_kwargs_to_the_parents():
         ValueError, match=r"unknown policy 'Nope'; allowed: \[.*package.module.Class"
     ):
         agents.from_spec("Nope")
+    # a class that keeps **kwargs for itself takes any parameter; one that passes them on
+    # to object.__init__ is refused with the parameters its signatures show
+    sys.path.append(".")  # as the benchmark does (the fixture restores sys.path)
+    mod = __import__(user_module)
+    assert agents.policy_parameters(mod.Chaser) is None
+    with pytest.raises(TypeError, match="Chaser has no parameter 'gian' .*; allowed: gain$"):
+        agents.from_spec(f"{user_module}.Chaser:gian=2")
+
+    class Keeps(agents.PurePursuit):
+        def __init__(self, **options):
+            super().__init__()
+            self.options = options
+
+    assert agents.policy_parameters(Keeps) is None
+    assert agents.policy_parameters(agents.PurePursuit) == []
 
 
 def test_one_policy_per_agent_joined_by_plus(user_module):
@@ -228,6 +243,8 @@ def test_one_policy_per_agent_joined_by_plus(user_module):
     refused("evaders", "are the same", ["PurePursuit"], ["StraightFlee", "StraightFlee+StraightFlee"],
             ["open"], env_kwargs=kw)  # fmt: skip
     refused("pursuers", "empty policy spec", ["PurePursuit+"], ["StraightFlee"], ["open"])
+    refused("pursuers", "'PurePursuit' and 'agents.baselines.PurePursuit' are the same",
+            ["PurePursuit", "agents.baselines.PurePursuit"], ["StraightFlee"], ["open"])  # fmt: skip
 
 
 # --- what a run records -----------------------------------------------------------------------
