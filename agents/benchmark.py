@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import csv
 import datetime
+import difflib
 import importlib.metadata
 import importlib.util
 import itertools
@@ -371,8 +372,10 @@ def check_env_kwargs(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
         if key in OWN_KEYS:
             raise ValueError(f"{key!r} is set by {OWN_KEYS[key]}, not here")
         if key not in allowed:
+            close = difflib.get_close_matches(key, allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ValueError(
-                f"unknown env configuration key {key!r}; allowed: {', '.join(allowed)}"
+                f"unknown env configuration key {key!r}{hint}; allowed: {', '.join(allowed)}"
             )
     try:
         plain = json.loads(json.dumps(dict(env_kwargs), allow_nan=False))

@@ -139,7 +139,7 @@ def test_speed_ratios_scale_the_pursuer_speed_and_evader_speed_conflicts_with_th
 @pytest.mark.parametrize(
     ("env_kwargs", "match"),
     [
-        ({"n_pursuer": 2}, "unknown env configuration key 'n_pursuer'; allowed: .*n_pursuers"),
+        ({"n_pursuer": 2}, "unknown env configuration key 'n_pursuer' .*; allowed: .*n_pursuers"),
         ({"dt": -1}, "dt must be finite and > 0"),
         ({"n_evaders": 0}, r"n_evaders must be an integer in \[1, 64\]"),
         ({"pursuer_speed": [1, 2]}, "pursuer_speed has 2 entries"),
@@ -326,7 +326,7 @@ def test_the_heat_map_is_a_png_and_a_pdf_with_intervals_and_readable_labels(tmp_
         (["--evaders", "mylab.evaders.Sneaky:gain=2"], "argument --evaders: mylab.evaders.Sneaky:gain=2: policy 'mylab.evaders.Sneaky': cannot import module 'mylab.evaders' (ModuleNotFoundError: No module named 'mylab')"),
         (["--env-kwargs", "{n_pursuers: 2}"], "argument --env-kwargs: not valid JSON (Expecting property name"),
         (["--env-kwargs", "[1, 2]"], "argument --env-kwargs: must be a JSON object"),
-        (["--env-kwargs", '{"n_pursuer": 2}'], "argument --env-kwargs: unknown env configuration key 'n_pursuer'; allowed: n_pursuers, n_evaders,"),
+        (["--env-kwargs", '{"n_pursuer": 2}'], "argument --env-kwargs: unknown env configuration key 'n_pursuer' (did you mean 'n_pursuers'?); allowed: n_pursuers, n_evaders,"),
         (["--env-kwargs", '{"dt": 0}'], "argument --env-kwargs: dt must be finite and > 0, got 0"),
         (["--env-kwargs", '{"max_cycles": 9}'], "argument --env-kwargs: 'max_cycles' is set by max_cycles (--max-cycles), not here"),
         (["--env-kwargs", '{"evader_speed": 2}', "--speed-ratios", "1"], "argument --speed-ratios: conflicts with evader_speed in env_kwargs"),
