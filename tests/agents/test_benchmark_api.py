@@ -365,3 +365,37 @@ def test_every_option_has_help_and_its_default(capsys):
         ("--processes", "(default: 2)"),
     ]:
         assert option in out and default in out, option
+
+
+def test_ray_tasks_play_the_jobs_of_the_process_pool(monkeypatch, tmp_path):
+    """run_ray on plain data (a stand-in for Ray: tasks run at once, here) gives run_local's
+    results, env settings and per-agent specs included."""
+    import agents.rllib
+
+    class Ref:
+        def __init__(self, value):
+            self.value = value
+
+    class FakeRay:
+        def remote(self, num_cpus):
+            return lambda fn: type("Task", (), {"remote": staticmethod(lambda *a: Ref(fn(*a)))})
+
+        def wait(self, pending, num_returns, timeout):
+            return pending[:num_returns], pending[num_returns:]
+
+        def get(self, ref):
+            return ref.value
+
+        def cluster_resources(self):
+            return {"CPU": 3}
+
+    monkeypatch.setattr(agents.rllib, "init_ray", lambda *a, **k: (FakeRay(), False))
+    kw = {"n_pursuers": 2, "dt": 0.05}
+    jobs = [
+        bm.Job("PurePursuit+WavePursuer", "StraightFlee", "open", 0.8, s, 20, True, env_kwargs=kw)
+        for s in range(2)
+    ]
+    got, cpus = bm.run_ray(jobs, 3, root=str(tmp_path))
+    local = []
+    assert bm.run_local(jobs, 1, str(tmp_path), local.append) == []
+    assert cpus == 3 and repr(got) == repr(local)
