@@ -12,7 +12,7 @@ on held-out steps (the mean cosine between the two actions).
 The ``imitation`` package would do this too, but pins gymnasium ~0.29 and
 stable-baselines3 ~2.2.1, which do not install beside this package's.
 
-``scripts/train_evader.py --bc-from NAME --bc-steps N`` runs both before PPO starts, on the
+``pursuit-env train --bc-from NAME --bc-steps N`` runs both before PPO starts, on the
 training env's settings, and records the result in ``model.json`` under ``"bc"``.
 Needs the ``train`` extra (torch).
 """

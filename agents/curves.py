@@ -1,6 +1,6 @@
 """Learning curves: capture rate and survival time on held-out evaluation episodes against env steps.
 
-``scripts/train_evader.py`` evaluates its model every ``--eval-freq`` env steps on the
+``pursuit-env train`` evaluates its model every ``--eval-freq`` env steps on the
 same held-out episodes (:class:`agents.training.SeededEval`) and hands each evaluation's
 episodes to a :class:`Curve`, which adds one row to ``curve.csv`` in the run folder:
 

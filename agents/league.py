@@ -1,7 +1,7 @@
 """Adversarial co-training: learned evaders and pursuers as alternating best responses,
 starting from the paper's planners; the cross-play table and the exploitability curve.
 
-The loop (``scripts/cotrain.py`` runs it; this module is its plan and its report):
+The loop (``pursuit-env cotrain`` runs it; this module is its plan and its report):
 
 * generation 0 is scripted: the pursuer ``P0`` is :class:`~agents.WavePursuer`, the evader
   ``E0`` :class:`~agents.HarmonicEvader`;
@@ -9,7 +9,7 @@ The loop (``scripts/cotrain.py`` runs it; this module is its plan and its report
   against ``Ek`` (alternating best responses), or, with ``opponents="all"``, each against a
   mixture of every earlier generation of the other team (fictitious play: one group of
   the grouped env per opponent);
-* each response is one run of ``scripts/train_evader.py`` (:func:`response_argv`): the
+* each response is one run of ``pursuit-env train`` (:func:`response_argv`): the
   grouped env across the training layouts, PPO under ``VecNormalize``, warm-started by
   behaviour cloning of the scripted planner in generation 1 and from the previous
   generation's weights after that (``--init-from``), for a wall-clock budget;
@@ -124,7 +124,7 @@ def response_argv(
     out_dir: Path,
     index: int,
 ) -> list[str]:
-    """The ``scripts/train_evader.py`` arguments of generation ``k``'s ``team`` response.
+    """The ``pursuit-env train`` arguments of generation ``k``'s ``team`` response.
 
     ``opponents`` are policy specs (the first is the evaluation's); ``warm`` is
     ``("bc", scripted name)`` or ``("init", model path)``; ``index`` counts the responses

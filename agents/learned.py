@@ -2,14 +2,15 @@
 
 ``LearnedPolicy(path="models/evader_ppo.zip")`` (or ``LearnedPolicy.load(path)``, or
 ``agents.make_policy("LearnedPolicy", path=...)``, or the benchmark spec
-``LearnedPolicy:path=models/evader_ppo.zip``) plays either team: it maps the agent's own
+``LearnedPolicy:path=models/evader_ppo.zip``; a shipped model by name:
+``LearnedPolicy.shipped("evader")``, ``LearnedPolicy:model=evader``) plays either team: it maps the agent's own
 observation to an action, so it works in the parallel and AEC envs, in
 :func:`pursuit_env.rollout.run_episode` and as an opponent inside the single-agent
 Gymnasium envs. It reads no privileged state; ``env.view()`` is used only for the step
 count that keeps ``act`` idempotent within one env step.
 
 The algorithm comes from the JSON written next to the model by
-``scripts/train_evader.py`` (``model.zip`` -> ``model.json``, key ``"algo"``; the format,
+``pursuit-env train`` (``model.zip`` -> ``model.json``, key ``"algo"``; the format,
 its writer and this reader are :mod:`agents.model_config`); without one,
 PPO and then SAC are tried. stable-baselines3 (and so torch) is imported only when a model
 is loaded, so ``import agents`` stays light.
@@ -45,6 +46,7 @@ import numpy as np
 from pursuit_env.config import EnvConfig
 from pursuit_env.sim import PursuitSim, SimView
 
+from ._paths import shipped_models
 from .base import Policy, as_action
 from .model_config import LAYOUT_KEYS, read_config, recorded_layout
 
@@ -94,6 +96,16 @@ def _model_path(path: str | Path) -> Path:
     if not p.is_file():
         raise FileNotFoundError(f"no trained model at {str(path)!r} (expected an SB3 .zip file)")
     return p
+
+
+def _shipped_path(name: Any) -> Path:
+    """The ``.zip`` of the shipped model ``name``; a ``ValueError`` lists the shipped ones."""
+    models = shipped_models()
+    if not isinstance(name, str) or name not in models:
+        raise ValueError(
+            f"unknown shipped model {name!r}; shipped: {', '.join(models) or 'none installed'}"
+        )
+    return models[name]
 
 
 def _find_config(env: Any) -> EnvConfig | None:
@@ -191,8 +203,11 @@ class LearnedPolicy(Policy):
 
     Parameters
     ----------
-    path : str or Path
+    path : str or Path, optional
         The model's ``.zip`` (the ``.zip`` may be left off, as SB3 allows).
+    model : str, optional
+        A shipped model by name instead of ``path`` (:meth:`shipped`, e.g. ``"evader"``;
+        the spec ``LearnedPolicy:model=evader``). Exactly one of ``path`` and ``model``.
     algo : {"ppo", "sac", "recurrent_ppo"}, optional
         Overrides the algorithm of the config JSON next to the model.
     deterministic : bool
@@ -229,8 +244,9 @@ class LearnedPolicy(Policy):
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | Path | None = None,
         *,
+        model: str | None = None,
         algo: str | None = None,
         deterministic: bool = True,
         device: str = "cpu",
@@ -243,6 +259,15 @@ class LearnedPolicy(Policy):
             raise ValueError(f"batch must be True or False, got {batch!r}")
         self.batch = bool(batch)
         self.check_layout = bool(check_layout)
+        self.shipped_name = model
+        if (path is None) == (model is None):
+            raise ValueError(
+                "LearnedPolicy takes path= (a model .zip) or model= (a shipped model: "
+                f"{', '.join(shipped_models()) or 'none installed'}), exactly one; "
+                f"got path={path!r}, model={model!r}"
+            )
+        if model is not None:
+            path = _shipped_path(model)
         self.path = _model_path(path)
         self.config = read_config(self.path)
         self.layout = recorded_layout(self.config)
@@ -263,7 +288,9 @@ class LearnedPolicy(Policy):
         act_shape = tuple(self.model.action_space.shape)
         if act_shape != (2,):
             raise ValueError(f"{self.path}: the model's action shape is {act_shape}, not (2,)")
-        self.params = {"path": str(path), "algo": self.algo}
+        self.params = ({"path": str(path)} if model is None else {"model": model}) | {
+            "algo": self.algo
+        }
         if not self.deterministic:
             self.params["deterministic"] = False
         if not self.check_layout:
@@ -277,6 +304,19 @@ class LearnedPolicy(Policy):
     def load(cls, path: str | Path, **kwargs: Any) -> LearnedPolicy:
         """``LearnedPolicy(path, **kwargs)``."""
         return cls(path, **kwargs)
+
+    @classmethod
+    def shipped(cls, name: str, **kwargs: Any) -> LearnedPolicy:
+        """A model shipped with the package, by name: ``LearnedPolicy.shipped("evader")``.
+
+        The names are the ``.zip`` files of the repository's ``models/`` (installed with
+        the package, so this works outside a checkout too): ``"evader"`` and
+        ``"pursuer"`` (the learned adversaries; ``models/README.md`` has their cards)
+        and ``"evader_ppo"`` (the first evader, kept for comparison). ``kwargs`` are
+        those of :class:`LearnedPolicy`. An unknown name raises a ``ValueError`` listing
+        the shipped ones.
+        """
+        return cls(model=name, **kwargs)
 
     def reset_memory(self) -> None:
         """Start a new episode's memory: an empty frame stack, a fresh LSTM state."""
@@ -437,7 +477,12 @@ class LearnedPolicy(Policy):
     def __repr__(self) -> str:
         extra = "" if self.check_layout else ", check_layout=False"
         extra += ", batch=True" if self.batch else ""
-        return f"LearnedPolicy(path={str(self.path)!r}, algo={self.algo!r}{extra})"
+        where = (
+            f"path={str(self.path)!r}"
+            if self.shipped_name is None
+            else f"model={self.shipped_name!r}"
+        )
+        return f"LearnedPolicy({where}, algo={self.algo!r}{extra})"
 
 
 class LearnedCopies:

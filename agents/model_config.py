@@ -1,6 +1,6 @@
 """The JSON beside a trained model (``model.zip`` -> ``model.json``): its format, writer and reader.
 
-``scripts/train_evader.py`` writes one beside the final model, every checkpoint and the
+``pursuit-env train`` writes one beside the final model, every checkpoint and the
 best model of the evaluations (:class:`RunRecord`, over :func:`write_config`; the model
 itself and its ``VecNormalize`` statistics by :func:`save_model`);
 :class:`agents.LearnedPolicy` reads it (:func:`read_config`) for the algorithm, the team
@@ -207,7 +207,7 @@ def read_config(model_path: str | Path) -> dict:
     if not isinstance(cfg, dict):
         raise ValueError(
             f"the model config {cp} must hold a JSON object (the training's settings, as "
-            f"scripts/train_evader.py writes them), got {json_type_name(cfg)}"
+            f"pursuit-env train writes them), got {json_type_name(cfg)}"
         )
     env_config = cfg.get("env_config")
     if env_config is not None and not isinstance(env_config, dict):

@@ -278,7 +278,7 @@ class WavePursuer(FieldPursuer):
 
     The defaults (``ode="gradient"``, ``wave_speed=10``, ``damping=12``) were chosen by
     measurement, not taken from the paper, which leaves them open: the protocol and the
-    numbers are in ``docs/tuning.md`` (``python scripts/sweep_wave.py``).
+    numbers are in ``docs/tuning.md`` (``pursuit-env sweep-wave``).
 
     Parameters
     ----------

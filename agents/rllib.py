@@ -1,6 +1,6 @@
 """RLlib (Ray) integration: the multi-agent env RLlib trains on, and a trained team as a policy.
 
-Training both teams at once (``scripts/train_rllib.py``) uses one RLModule per *team*:
+Training both teams at once (``pursuit-env train-rllib``) uses one RLModule per *team*:
 every ``pursuer_*`` agent maps to the module ``"pursuer"``, every ``evader_*`` agent to
 ``"evader"`` (:func:`policy_mapping_fn`). A team may instead be played by a scripted
 policy of this package: :class:`agents.envs.ScriptedTeamEnv` plays those agents *inside*
@@ -225,7 +225,7 @@ class RLlibPolicy(Policy):
         An ``algo.save()`` checkpoint directory (or a module directory inside one).
     module : str, optional
         The module id (``"pursuer"`` or ``"evader"`` as trained by
-        ``scripts/train_rllib.py``). Default: the only module in the checkpoint, else
+        ``pursuit-env train-rllib``). Default: the only module in the checkpoint, else
         the team of the agent the policy plays.
     deterministic : bool
         The mean of the action distribution (default), or a sample drawn with the

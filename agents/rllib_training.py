@@ -1,6 +1,6 @@
 """What training with RLlib needs besides RLlib: the PPO config, the progress, the records.
 
-``scripts/train_rllib.py`` is the method (its arguments, the teams, the training loop);
+``pursuit-env train-rllib`` is the method (its arguments, the teams, the training loop);
 this module holds the parts it is built from: :func:`team_setup` (which team RLlib plays,
 which it trains, which a scripted policy plays), :func:`env_config`, :func:`build_config` (PPO on the new API
 stack, one RLModule per team), :func:`summarise` and :func:`progress_line` (what an

@@ -1,6 +1,6 @@
 """The soak run's phases and report: many env steps, to show nothing degrades, grows or blows up.
 
-``scripts/soak.py`` is the command line. A phase (:func:`env_soak`: scripted or random
+``pursuit-env soak`` is the command line. A phase (:func:`env_soak`: scripted or random
 actions on the env, auto-resetting; :func:`field_soak`: a ``WaveField`` driven by a
 wandering target) checks every step for NaN/inf and for agents outside free space, and
 closes a :class:`Window` every so many steps with its steps/s and resident set size

@@ -1,6 +1,6 @@
 """Speed measurements of the env, the batched env, training and the fields.
 
-``scripts/bench_speed.py`` runs them in one process, so load on the machine hits every
+``pursuit-env bench`` runs them in one process, so load on the machine hits every
 side, and prints the ratios; this module holds the measurements: env steps per second
 (ours and PettingZoo :data:`PEERS`, found by :func:`peers`), the batched env against a
 single one, the opponents' batch hooks against one policy object per copy

@@ -1,6 +1,6 @@
 """What training with stable-baselines3 needs besides SB3: envs, callbacks and saving.
 
-``scripts/train_evader.py`` is the method (its arguments, the algorithm, ``learn``); this
+``pursuit-env train`` is the method (its arguments, the algorithm, ``learn``); this
 module holds the parts it is built from, for any script that trains on the package's
 Gymnasium ids (``PursuitEnv/Evade-v0``, ...):
 

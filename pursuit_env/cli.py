@@ -15,7 +15,9 @@ before anything runs, an argparse ``type``). :class:`ArgsParser` turns the class
 - the help says the default unless the help text speaks of it already.
 
 The parser is an ``ArgumentParser``, so a script keeps ``ap.error(...)`` for the checks that
-need more than one value; ``dataclasses.asdict(args)`` is what a run records.
+need more than one value; every refusal, argparse's own included, is one line on stderr
+(``prog: error: message``, no usage block) and exit status 2; ``dataclasses.asdict(args)``
+is what a run records.
 :func:`run_script` runs a script's command line in the calling process (for tests and
 notebooks: what it prints and its exit status are those of the shell command).
 
@@ -199,6 +201,14 @@ class ArgsParser(argparse.ArgumentParser, Generic[A]):
             if action.nargs != 0 or isinstance(action, argparse.BooleanOptionalAction):
                 if "default" not in action.help:
                     action.help += " (default: %(default)s)"
+
+    def error(self, message: str) -> typing.NoReturn:
+        """One line on stderr, ``prog: error: message``, and exit status 2.
+
+        argparse would print the usage block first; the error line is what a reader
+        needs (``--help`` has the usage), and a script's caller can match one line.
+        """
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
 
     def parse(self, argv: Sequence[str] | None = None) -> A:
         """The ``args_class`` of ``argv`` (default ``sys.argv[1:]``); exit status 2 if refused."""

@@ -388,7 +388,9 @@ def test_interrupt_before_training_saves_nothing_and_returns_130(tmp_path, capsy
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(agents.training, "make_venv", interrupted)  # the script imports it
+    import agents.commands.train_evader as command
+
+    monkeypatch.setattr(command, "make_venv", interrupted)  # the command imports it by name
     argv = [
         "--env-kwargs",
         OPEN,

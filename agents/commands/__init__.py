@@ -14,10 +14,14 @@ command that needs an extra (``train``: stable-baselines3) does not slow the oth
 from __future__ import annotations
 
 import importlib
+import shlex
 import sys
 from collections.abc import Sequence
+from typing import Any
 
-__all__ = ["COMMANDS", "main"]
+from agents._paths import checkout_root
+
+__all__ = ["COMMANDS", "checked_policy", "checkout_root", "command_line", "main"]
 
 #: Command -> (module in this package, one line for ``pursuit-env --help``).
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -43,6 +47,53 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "profile": ("profile_step", "where the time of one env step goes"),
     "train-rllib": ("train_rllib", "multi-agent training on RLlib (the ray extra)"),
 }
+
+
+#: Top-level modules of the optional extras, for a one-line error when one is missing.
+EXTRAS = {
+    "torch": "train",
+    "stable_baselines3": "train",
+    "sb3_contrib": "train",
+    "supersuit": "train",
+    "tqdm": "train",
+    "rich": "train",
+    "matplotlib": "viz",
+    "PIL": "viz",
+    "ray": "ray",
+    "mpe2": "bench",
+}
+
+
+def command_line(prog: str, argv: Sequence[str]) -> str:
+    """The shell command that ran ``prog`` with ``argv``, for a run's record.
+
+    ``prog`` is a command's name as its ``main`` got it: ``"pursuit-env train"``, or a
+    script's file name (``"train_evader.py"``, run as ``python scripts/train_evader.py``).
+    """
+    head = f"python scripts/{prog}" if prog.endswith(".py") else prog
+    return " ".join([head, *(shlex.quote(a) for a in argv)])
+
+
+def checked_policy(ap: Any, option: str, spec: str, env: Any, agent_id: str, seed: int = 0) -> Any:
+    """The policy of ``spec`` for ``agent_id``, checked by a reset on ``env``.
+
+    A spec that does not parse, names no policy, has a parameter the policy does not take,
+    plays the other team or does not fit the env (e.g. a learned model's observation
+    layout) is refused by ``ap.error``: one line naming ``option`` and the spec, exit
+    status 2. The policy returned is fresh (the check resets a spare).
+    """
+    import agents
+
+    team = agent_id.split("_")[0]
+    try:
+        policy = agents.from_spec(spec)
+        if policy.team not in ("any", team):
+            raise ValueError(f"it plays the {policy.team} team, not the {team}s")
+        env.reset(seed=seed)
+        agents.from_spec(spec).reset(env, agent_id)
+    except (ImportError, OSError, TypeError, ValueError) as e:
+        ap.error(f"argument {option}: {spec}: {e}")
+    return policy
 
 
 def _usage() -> str:
@@ -76,5 +127,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    module = importlib.import_module(f"{__name__}.{COMMANDS[name][0]}")
-    return module.main(rest, prog=f"pursuit-env {name}")
+    prog = f"pursuit-env {name}"
+    try:
+        module = importlib.import_module(f"{__name__}.{COMMANDS[name][0]}")
+        return module.main(rest, prog=prog)
+    except ModuleNotFoundError as e:
+        top = (e.name or "").partition(".")[0]
+        if top not in EXTRAS:
+            raise
+        print(
+            f"{prog}: error: needs the {EXTRAS[top]!r} extra (no module {top!r}): "
+            f'pip install "pursuit-env[{EXTRAS[top]}]" (torch first: see the README)'
+            if EXTRAS[top] == "train"
+            else f"{prog}: error: needs the {EXTRAS[top]!r} extra (no module {top!r}): "
+            f'pip install "pursuit-env[{EXTRAS[top]}]"',
+            file=sys.stderr,
+        )
+        return 2

@@ -1,6 +1,6 @@
 """The paper's simulation experiments (Section VII, Figs. 11-20), judged claim by claim.
 
-``scripts/reproduce_paper.py`` runs them by the pre-registered protocol
+``pursuit-env reproduce`` runs them by the pre-registered protocol
 (``docs/paper/protocol.md``); this package holds the parts by concern:
 
 - :mod:`agents.paper.episodes`: an episode as plain values (:class:`~.episodes.Run`),

@@ -19,7 +19,7 @@ SAFE = 4.0
 LOCKED = 0.95
 #: The protocol's verdict seeds: at least this many per cell (seeds 0..19).
 VERDICT_SEEDS = 20
-#: The seeds ``scripts/sweep_wave.py`` tunes the wave pursuer on, and its map: disjoint
+#: The seeds ``pursuit-env sweep-wave`` tunes the wave pursuer on, and its map: disjoint
 #: from every verdict seed and map (protocol, section 1).
 TUNING_SEEDS = list(range(1000, 1008))
 TUNING_MAP = "cluttered:1"
