@@ -84,10 +84,15 @@ class PursuitEvasionEnv(ParallelEnv):
     Infos
         ``position`` (metres, ``(2,)`` array), ``captured`` (bool),
         ``distance_to_nearest_opponent`` (metres; inf when no opponent is left),
-        ``no_path`` (no active opponent in the agent's free component).
+        ``no_path`` (no active opponent in the agent's free component). On a capture
+        step the captured evader and its captor get the capture distance and ``no_path``
+        False (:func:`pursuit_env.step.with_captures`).
 
     Version History
         * v0: initial release.
+        * v0, package 0.6.0: the capture step's infos give the captured evader and its
+          captor the capture distance and ``no_path`` False (they said inf and True);
+          trajectories, observations and rewards unchanged.
     """
 
     metadata = {

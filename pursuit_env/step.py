@@ -16,9 +16,9 @@ import numpy as np
 
 from . import regions
 from .rewards import step_rewards
-from .sim import PursuitSim
+from .sim import PursuitSim, closest_approach
 
-__all__ = ["advance", "agent_infos", "check_actions", "summaries"]
+__all__ = ["advance", "agent_infos", "check_actions", "summaries", "with_captures"]
 
 
 def check_actions(who: str, actions: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -83,11 +83,61 @@ def advance(
     """
     n_p = sim.n_pursuers
     uncaptured_before = sim.batch_active[:, n_p:] & ~sim.batch_captured
+    before = sim.batch_positions.copy(), sim.batch_active[:, :n_p].copy()
     newly = sim.step_batch(actions, run)
     after = summaries(sim)
     # an evader's nearest opponent is its nearest active pursuer
     d_after = after[0][:, n_p:]
-    return step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after), d_after, after
+    rewards = step_rewards(sim.config, uncaptured_before, newly, d_nearest, d_after)
+    if newly.any():
+        after = with_captures(sim, before, newly, after)
+    return rewards, d_after, after
+
+
+def with_captures(
+    sim: PursuitSim,
+    before: tuple[np.ndarray, np.ndarray],
+    newly: np.ndarray,
+    after: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The :func:`summaries` for the infos of a step with captures.
+
+    A captured evader leaves the game, so :func:`summaries` sees no opponent for it (and,
+    in a 1v1, none for its pursuer either): distance inf and ``no_path`` True, which would
+    read as "no path" on every capture. For the capture step's infos instead, each evader
+    captured in it and its captor (the active pursuer whose segment came closest to the
+    evader's during the step, :func:`pursuit_env.sim.closest_approach`) get that closest
+    approach as ``distance_to_nearest_opponent`` (at most ``capture_radius``; the
+    captor keeps a nearer remaining evader's distance) and ``no_path`` False. The rewards
+    and the next step's distance shaping use the unpatched summaries.
+
+    Parameters
+    ----------
+    sim : PursuitSim
+        After the step.
+    before : tuple of a (B, N, 2) and a (B, n_pursuers) array
+        The positions and the active pursuers before the step (the pursuers leave too
+        when the last evader is captured).
+    newly : (B, n_evaders) bool array
+        The captures of the step (:meth:`PursuitSim.step_batch`).
+    after : tuple of two (B, N) arrays
+        The :func:`summaries` after the step; not modified.
+    """
+    nearest, no_path = after[0].copy(), after[1].copy()
+    n_p = sim.n_pursuers
+    pos = sim.batch_positions
+    start, active = before
+    for b, j in zip(*np.nonzero(newly), strict=True):
+        e = n_p + j
+        pursuers = np.flatnonzero(active[b])
+        d = closest_approach(
+            start[b, pursuers], pos[b, pursuers], start[b, e : e + 1], pos[b, e : e + 1]
+        )[:, 0]
+        k = int(np.argmin(d))
+        captor, dist = int(pursuers[k]), float(d[k])
+        nearest[b, e], no_path[b, e] = dist, False
+        nearest[b, captor], no_path[b, captor] = min(nearest[b, captor], dist), False
+    return nearest, no_path
 
 
 def summaries(sim: PursuitSim) -> tuple[np.ndarray, np.ndarray]:
@@ -111,8 +161,9 @@ def agent_infos(
     (default all), ``[copy][agent]``.
 
     Each holds ``position`` (metres, a ``(2,)`` copy), ``captured``,
-    ``distance_to_nearest_opponent`` (metres, inf when no opponent is left) and ``no_path``.
-    ``after`` is the :func:`summaries` of the current state when the caller has them
+    ``distance_to_nearest_opponent`` (metres, inf when no opponent is left) and ``no_path``;
+    on a capture step, the captured evader and its captor get the capture's distance and
+    ``no_path`` False (:func:`with_captures`). ``after`` is the :func:`summaries` of the current state when the caller has them
     (from :func:`advance`), else they are computed.
     """
     nearest, no_path = summaries(sim) if after is None else after
