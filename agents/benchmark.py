@@ -1237,6 +1237,12 @@ def run_benchmark(
         raise _error("backend", "address and ship_code go with the ray backend")
     if backend == "ray" and importlib.util.find_spec("ray") is None:
         raise _error("backend", "ray needs the 'ray' extra (pip install 'pursuit-env[ray]')")
+    if plot and out_dir is not None and importlib.util.find_spec("matplotlib") is None:
+        raise _error(
+            None,
+            "the heat map needs matplotlib (the viz extra: pip install 'pursuit-env[viz]'); "
+            "install it, or pass --no-plot (plot=False)",
+        )
     if resume and out_dir is None:
         raise _error("resume", "needs an out_dir with the episodes to resume")
     try:

@@ -96,6 +96,10 @@ def test_arguments_are_checked_in_the_api_too():
     refused("maps", "unknown map 'mazee'", ["PurePursuit"], ["StraightFlee"], ["mazee"])
     refused("resume", "needs an out_dir", ["PurePursuit"], ["StraightFlee"], resume=True)
     refused("pursuers", "non-empty list", [], ["StraightFlee"])
+    real = bm.importlib.util.find_spec
+    with pytest.MonkeyPatch.context() as mp:  # no matplotlib: refused before any episode
+        mp.setattr(bm.importlib.util, "find_spec", lambda n: None if n == "matplotlib" else real(n))
+        refused(None, "needs matplotlib", ["PurePursuit"], ["StraightFlee"], ["open"], out_dir=".")
     line = refused("pursuers", "dampin", ["WavePursuer:dampin=2"], ["StraightFlee"], ["open"])
     assert line.startswith("WavePursuer:dampin=2: WavePursuer has no parameter 'dampin'")
     assert "did you mean 'damping'" in line and "allowed: wave_speed, damping, ode" in line
