@@ -210,13 +210,6 @@ class Args:
     no_plot: bool = arg(False, help="no capture_rate.png / capture_rate.pdf")
 
 
-class OneLineParser(ArgsParser):
-    """An :class:`ArgsParser` whose errors are one line (``prog: error: ...``), no usage."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
-
-
 #: The env settings that have an option of their own, with its default.
 OPTION_KEYS = {
     "observe_field": ("--observe-field", False),
@@ -241,7 +234,7 @@ def env_settings(ap: argparse.ArgumentParser, args: Args) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env benchmark") -> int:
     """Run ``pursuit-env benchmark`` on ``argv`` (default ``sys.argv[1:]``); the exit status."""
-    ap = OneLineParser(Args, prog=prog, description=__doc__)
+    ap = ArgsParser(Args, prog=prog, description=__doc__)
     args = ap.parse(argv)
     words = list(sys.argv[1:] if argv is None else argv)
     start = "python scripts/benchmark.py" if prog == "benchmark.py" else prog
