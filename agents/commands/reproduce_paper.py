@@ -37,7 +37,7 @@ The parts live in the package: the metrics and tests in :mod:`pursuit_env.analys
 episodes, scenarios, figures and report in :mod:`agents.paper`.
 
 Run:  pursuit-env reproduce [--seeds 20] [--seed-start 0] [--out-dir results/paper]
-      [--processes 2] [--quick] [--update-readme]
+      [--processes 2] [--quick] [--update-docs]
 """
 
 from __future__ import annotations
@@ -91,7 +91,11 @@ class Args:
     out_dir: str = arg("results/paper", help="where the figures, results.md and results.json go")
     processes: int = arg(2, help="worker processes (>= 1)", type=positive_int)
     quick: bool = arg(False, help="smoke run, no verdicts: 2 seeds, 30 s episodes, a 2-point sweep")
-    update_readme: bool = arg(False, help="write the results into README.md")
+    update_docs: bool = arg(
+        False,
+        help="write the verdicts and figures into docs/reproduction.md, between its markers "
+        "(in a checkout; links relative to the page)",
+    )
 
 
 #: The sensitivity sweep of the wave pursuer: (wave speed a in m/s, damping gamma in 1/s).
@@ -103,9 +107,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env reproduce")
     ap = ArgsParser(Args, prog=prog, description=__doc__)
     args = ap.parse(argv)
     root = checkout_root()
-    if args.update_readme and root is None:
-        ap.error("argument --update-readme: needs a checkout of the repository (README.md)")
-    readme = None if root is None else root / "README.md"
+    if args.update_docs and root is None:
+        ap.error(
+            "argument --update-docs: needs a checkout of the repository (docs/reproduction.md)"
+        )
+    page = None if root is None else root / "docs" / "reproduction.md"
     n_seeds, max_cycles, grid = args.seeds, args.max_cycles, GRID
     if args.quick:
         n_seeds, max_cycles, grid = 2, 300, QUICK_GRID
@@ -199,8 +205,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env reproduce")
         "quick": args.quick,
     }
     text = report.write_results(claims, details, sweep, meta, out)
-    if args.update_readme:
-        report.update_readme(text, out, readme)
+    if args.update_docs:
+        report.update_page(text, out, page)
     for c in claims:
         verdict = "holds" if c.holds else "does not hold"
         if not verdicts:

@@ -9,6 +9,7 @@ a sibling key ``"<key>_reason"``.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ from pursuit_env.jsonio import dumps, write_json
 from .figures import FIGURES
 from .scenarios import Claim
 
-__all__ = ["README_END", "README_START", "REASONS", "update_readme", "write_results"]
+__all__ = ["PAGE_END", "PAGE_START", "REASONS", "update_page", "write_results"]
 
 #: Why a measured number can be undefined or infinite, by its key: results.json writes it
 #: as null with this text in ``"<key>_reason"`` (standard JSON has no NaN or Infinity).
@@ -42,8 +43,9 @@ REASONS = {
     "B 1.05 late mean distance": "no distance was recorded in the second half of the episodes",
 }
 
-README_START = "<!-- reproduce_paper:start -->"
-README_END = "<!-- reproduce_paper:end -->"
+#: The markers of the generated part of the docs page (``docs/reproduction.md``).
+PAGE_START = "<!-- reproduce_paper:start -->"
+PAGE_END = "<!-- reproduce_paper:end -->"
 
 
 def _measured(c: Claim) -> str:
@@ -180,10 +182,15 @@ def write_results(
     return text
 
 
-def update_readme(text: str, out: Path, readme: Path) -> None:
-    """Put ``text`` (without its per-cell numbers) and the figures between the README's
-    :data:`README_START` and :data:`README_END` markers (appended if there are none)."""
-    rel = out.as_posix()
+def update_page(text: str, out: Path, page: Path) -> None:
+    """Put ``text`` (without its per-cell numbers) and the figures between the page's
+    :data:`PAGE_START` and :data:`PAGE_END` markers (appended if there are none).
+
+    Links to the results in ``out`` are relative to the page's folder, so they work on
+    GitHub and in the docs site alike (``docs/reproduction.md`` and ``docs/paper``:
+    ``paper/...``).
+    """
+    rel = Path(os.path.relpath(out.resolve(), page.resolve().parent)).as_posix()
     text = (
         text.split("Per-cell numbers:")[0]
         + f"Per-cell numbers: [{rel}/results.md]({rel}/results.md).\n"
@@ -191,10 +198,10 @@ def update_readme(text: str, out: Path, readme: Path) -> None:
     figs = "\n".join(
         f"![{name}]({rel}/{name}.png) ([PDF]({rel}/{name}.pdf))" for name in FIGURES.values()
     )
-    body = f"{README_START}\n{text}\n{figs}\n{README_END}"
-    s = readme.read_text()
-    if README_START in s:
-        s = s[: s.index(README_START)] + body + s[s.index(README_END) + len(README_END) :]
+    body = f"{PAGE_START}\n{text}\n{figs}\n{PAGE_END}"
+    s = page.read_text()
+    if PAGE_START in s:
+        s = s[: s.index(PAGE_START)] + body + s[s.index(PAGE_END) + len(PAGE_END) :]
     else:
         s += "\n" + body + "\n"
-    readme.write_text(s)
+    page.write_text(s)
