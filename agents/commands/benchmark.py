@@ -83,7 +83,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 import traceback
 from collections.abc import Sequence
@@ -98,6 +97,7 @@ from agents.benchmark import (
     describe,
     run_benchmark,
 )
+from agents.commands import command_line
 from pursuit_env.cli import ArgsParser, arg, int_at_least, positive_float, positive_int
 
 #: Exit statuses besides 0 and argparse's 2.
@@ -236,9 +236,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env benchmark")
     """Run ``pursuit-env benchmark`` on ``argv`` (default ``sys.argv[1:]``); the exit status."""
     ap = ArgsParser(Args, prog=prog, description=__doc__)
     args = ap.parse(argv)
-    words = list(sys.argv[1:] if argv is None else argv)
-    start = "python scripts/benchmark.py" if prog == "benchmark.py" else prog
-    command = f"{start} {shlex.join(words)}".rstrip()
+    command = command_line(prog, list(sys.argv[1:] if argv is None else argv))
     out = Path(args.out_dir)
     try:
         res = run_benchmark(
