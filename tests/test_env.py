@@ -817,10 +817,11 @@ def test_info_keys_and_distances():
     )
     keys = {"position", "captured", "distance_to_nearest_opponent", "no_path"}
     rng = np.random.default_rng(2)
-    captured_seen = 0
+    captured_seen = captors_seen = 0
     for ep in range(3):
         _, infos = env.reset(seed=ep)
         live = list(env.agents)
+        just_captured: set[str] = set()
         while True:
             assert set(infos) == set(live)  # the agents live before the step
             view = env.view()
@@ -834,8 +835,14 @@ def test_info_keys_and_distances():
                     b for b in env.possible_agents if b[0] != a[0] and view.active[view.index(b)]
                 ]
                 want = min(math.dist(pos[a], pos[b]) for b in opps) if opps else math.inf
-                assert info["distance_to_nearest_opponent"] == pytest.approx(want, abs=1e-12)
-                assert info["no_path"] is (not opps)
+                d = info["distance_to_nearest_opponent"]
+                if a in just_captured or (view.is_pursuer(a) and d < want - 1e-12):
+                    # the capture step: the evader and its captor get the capture's distance
+                    assert d <= 1.0 and info["no_path"] is False  # capture_radius
+                    captors_seen += view.is_pursuer(a)
+                else:
+                    assert d == pytest.approx(want, abs=1e-12)
+                    assert info["no_path"] is (not opps)
                 if view.is_pursuer(a):
                     assert info["captured"] is False
                 else:
@@ -845,7 +852,8 @@ def test_info_keys_and_distances():
                 break
             live = list(env.agents)
             _, _, _, _, infos = env.step(chase_actions(env, rng))
-    assert captured_seen > 0
+            just_captured = {a for a, info in infos.items() if info["captured"]}
+    assert captured_seen > 0 and captors_seen == captured_seen
 
 
 def test_info_position_is_a_copy():
