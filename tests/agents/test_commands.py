@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -22,13 +23,18 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_every_command_is_a_module_with_main_taking_argv_and_prog():
+    checked = 0
     for name, (module, text) in commands.COMMANDS.items():
-        m = importlib.import_module(f"agents.commands.{module}") if name != "train-rllib" else None
-        if m is None:
-            continue  # needs ray; its wrapper is checked below
+        try:
+            m = importlib.import_module(f"agents.commands.{module}")
+        except ModuleNotFoundError as e:  # an extra this venv lacks (train, ray)
+            assert (e.name or "").partition(".")[0] in commands.EXTRAS, (name, e)
+            continue
         params = list(inspect.signature(m.main).parameters)
         assert params == ["argv", "prog"], (name, params)
         assert m.__doc__ and text
+        checked += 1
+    assert checked >= 8  # the core ones need no extra
 
 
 def test_help_lists_every_command(capsys):
@@ -95,7 +101,8 @@ def test_command_line_records_the_shell_command():
 
 
 def test_the_packages_listed_are_the_tree():
-    from setuptools import find_packages
+    setuptools = pytest.importorskip("setuptools")
+    find_packages = setuptools.find_packages
 
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     found = find_packages(str(ROOT), include=["pursuit_env*", "agents*"])
@@ -126,10 +133,15 @@ def test_an_unknown_shipped_model_lists_the_shipped_ones():
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    pytest.importorskip("setuptools")
-    out = tmp_path_factory.mktemp("wheel")
-    cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-           "-w", str(out), str(ROOT)]  # fmt: skip
+    out, src = tmp_path_factory.mktemp("wheel"), tmp_path_factory.mktemp("src") / "pursuit-env"
+    # a copy of what the wheel is built from, so the build leaves nothing in the checkout
+    skip = shutil.ignore_patterns("__pycache__", "*.egg-info")
+    for name in ("agents", "pursuit_env", "models"):
+        shutil.copytree(ROOT / name, src / name, ignore=skip)
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
+        shutil.copy(ROOT / name, src / name)
+    # with build isolation: pip fetches the setuptools pyproject.toml asks for
+    cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(src)]
     subprocess.run(cmd, check=True, capture_output=True)
     (whl,) = out.glob("pursuit_env-*.whl")
     return whl
