@@ -12,7 +12,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-import tomllib
 
 import agents
 import agents.commands as commands
@@ -102,6 +101,7 @@ def test_command_line_records_the_shell_command():
 
 def test_the_packages_listed_are_the_tree():
     setuptools = pytest.importorskip("setuptools")
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+ (the floors run 3.10)
     find_packages = setuptools.find_packages
 
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
