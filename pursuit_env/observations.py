@@ -436,6 +436,10 @@ def batch_observations(
 ) -> np.ndarray:
     """Observations of every agent of every copy of a batched sim.
 
+    With ``observe_last_seen`` in the sim's config the memory entries follow (the
+    sim's sightings, :func:`remembered`). Who is seen is the sim's
+    :attr:`~pursuit_env.sim.PursuitSim.batch_visible`.
+
     Parameters
     ----------
     sim : PursuitSim
@@ -450,10 +454,6 @@ def batch_observations(
     field : FieldFeatures, optional
         With it, the ``FIELD_SIZE`` field features after the rays, of every copy
         (``field(e)``, clipped to [-1, 1]; ``observe_field=True``).
-
-    With ``observe_last_seen`` in the sim's config the memory entries follow (the
-    sim's sightings, :func:`remembered`). Who is seen is the sim's
-    :attr:`~pursuit_env.sim.PursuitSim.batch_visible`.
 
     Returns
     -------
