@@ -621,13 +621,14 @@ def heatmap(rows: list[dict], path: Path, formats: Sequence[str] = ("png", "pdf"
     bar.ax.tick_params(labelsize=7)
     ns = sorted({r["episodes"] for r in rows})
     n = f"{ns[0]}" if len(ns) == 1 else f"{ns[0]}-{ns[-1]}"
-    fig.suptitle(
-        f"Capture rate with its Wilson 95% interval; n = {n} episodes per cell", fontsize=9
-    )
+    # wrapped to the figure's width (about 0.075 in a character at 9 pt): never clipped
+    title = f"Capture rate with its Wilson 95% interval; n = {n} episodes per cell"
+    width = max(20, int(fig.get_figwidth() / 0.075))
+    fig.suptitle("\n".join(textwrap.wrap(title, width)), fontsize=9)
     out = []
     for fmt in formats:
         target = Path(path).with_suffix(f".{fmt}")
-        fig.savefig(target, dpi=200 if fmt == "png" else None)
+        fig.savefig(target, dpi=200 if fmt == "png" else None, bbox_inches="tight")
         out.append(target)
     plt.close(fig)
     return out

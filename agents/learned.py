@@ -66,9 +66,9 @@ def _import_sb3():
         import stable_baselines3
     except ImportError as e:  # pragma: no cover - the train extra is installed in CI
         raise ImportError(
-            "LearnedPolicy needs stable-baselines3 (the 'train' extra): "
-            "pip install torch==2.13.0 && pip install -e '.[train]' "
-            "(torch first, so pip does not pull a CUDA build)"
+            "LearnedPolicy needs stable-baselines3 (the 'train' extra): install torch first "
+            "(a CPU build, so pip does not pull a CUDA one; see the README), then "
+            "pip install '.[train]' in the checkout"
         ) from e
     return stable_baselines3
 
