@@ -313,7 +313,7 @@ def test_the_heat_map_is_a_png_and_a_pdf_with_intervals_and_readable_labels(tmp_
         mp.setattr(plt.Figure, "savefig", spy)
         bm.heatmap(rows, tmp_path / "again.png", formats=("svg",))
     assert "0.45\n[0.25, 0.66]" in texts and "evader" in texts
-    assert any("n = 20 episodes per cell" in t for t in texts)
+    assert any("n = 20 episodes per cell" in " ".join(t.split()) for t in texts)  # wrapped
     assert any(t.startswith("floor.png, cell_size=0.5") for t in texts)
     assert (tmp_path / "again.svg").exists()
 
