@@ -192,3 +192,8 @@ def test_installed_outside_a_checkout_the_models_and_the_command_work(wheel, tmp
     version = subprocess.run([str(target / "bin" / "pursuit-env"), "--version"], cwd=work, env=env,
                              capture_output=True, text=True)  # fmt: skip
     assert version.returncode == 0 and version.stdout.startswith("pursuit-env ")
+
+
+def test_citation_cff_carries_the_package_version():
+    text = (ROOT / "CITATION.cff").read_text()
+    assert f"\nversion: {pursuit_env.__version__}\n" in text
