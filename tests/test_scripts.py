@@ -113,20 +113,35 @@ def test_profile_step_runs_where_nothing_is_compiled_yet(tmp_path):
 
 
 def test_readme_quick_start_matches_ci():
-    """The README's test command is the one .ci/run runs, after the same set-up."""
+    """The README's two Quick start commands are what .ci/run installs and runs: the first a
+    plain install of the viz extra and the demo (CI: a fresh venv, an empty folder), the
+    second the tested set, torch first, and the test command."""
     readme = (ROOT / "README.md").read_text()
     ci = (ROOT / ".ci" / "run").read_text()
-    blocks = re.findall(r"```bash\n(.*?)\n```", readme, flags=re.S)
-    quick = blocks[:2]
-    assert quick[0].endswith("python scripts/field_demo.py") or "demo.py" in quick[0]
-    assert quick[1].endswith("python -m pytest")
-    # Both commands and CI install the same locked set, torch first.
-    for cmd in quick:
-        assert "pip install torch==2.13.0 -c .ci/lock.txt" in cmd
-        assert 'pip install -e ".[viz,train,dev]" -c .ci/lock.txt' in cmd
-    assert "pip install -q torch==2.13.0 -c .ci/lock.txt" in ci
-    assert 'pip install -q -e ".[viz,train,dev]" -c .ci/lock.txt' in ci
+    quick = re.findall(r"```bash\n(.*?)\n```", readme, flags=re.S)[:2]
+    venv = "python3.11 -m venv .venv && . .venv/bin/activate && "
+    assert all(cmd.startswith(venv) for cmd in quick), quick
+    steps = [cmd[len(venv) :].split(" && ") for cmd in quick]
+    assert steps[0][-1] == "pursuit-env demo" and steps[1][-1] == "python -m pytest"
+    # Every pip install of either command is one of .ci/run's, word for word.
+    for cmd in (step for s in steps for step in s[:-1]):
+        assert cmd.startswith("pip install "), cmd
+        assert f"python -m pip install -q {cmd[len('pip install ') :]}" in ci, cmd
+    assert steps[0][:-1] == ['pip install ".[viz]" -c .ci/lock.txt']  # no torch, not editable
+    assert steps[1][:-1] == [
+        "pip install torch==2.13.0 -c .ci/lock.txt",
+        'pip install -e ".[viz,train,dev,docs]" -c .ci/lock.txt',
+    ]
+    # CI runs the demo from an empty folder with the fresh venv's command, and ends with the
+    # test command.
+    assert re.search(r'\(cd "\$FRESH" && "[^"]*\.ci-fresh-venv/bin/pursuit-env" demo', ci)
     assert ci.rstrip().endswith("python -m pytest")
+    # The torch note for other machines (issue 19, item 9).
+    assert "pip install torch --index-url https://download.pytorch.org/whl/cpu" in readme
+
+
+def test_readme_is_at_most_250_lines():
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 250
 
 
 def test_locks_pin_every_package_but_torch():
