@@ -67,7 +67,7 @@ NEEDS_TRAIN = re.compile(
     r"\b|scripts/(?:train_evader|cotrain)\.py|pursuit-env bench\b"
 )
 NEEDS_RAY = re.compile(r"\bray\b|RLlib|train-rllib|train_rllib")
-INSTALL = ("pip ", "python -m pip ", "python3 -m pip ", ". .venv/bin/activate", "source ")
+INSTALL = ("pip ", "python -m pip ", "python3 -m pip ", ". ", "source ")
 VENV = re.compile(r"^python[\d.]* -m venv \S+$")
 CI_TOOLS = ("python -m pytest", "ruff ", "mkdocs ", "bash .ci/")
 
@@ -204,7 +204,8 @@ def test_the_code_blocks_of_a_page_run(page, tmp_path, monkeypatch):
         if b.skip:
             continue
         try:
-            requires(b.body)
+            if b.lang == "python" or any(runs(c) for c in commands(b.body)):
+                requires(b.body)  # install lines and CI's tools are checked whatever is installed
         except pytest.skip.Exception as e:
             skipped.append(f"{b.id}: {e}")
             continue
@@ -215,6 +216,11 @@ def test_the_code_blocks_of_a_page_run(page, tmp_path, monkeypatch):
         ran += 1
     if not ran and skipped:
         pytest.skip("; ".join(skipped))
+
+
+def runs(cmd: str) -> bool:
+    """Whether a shell command is one this test runs (rather than checks)."""
+    return cmd.startswith(("pursuit-env", "python scripts/", "python - "))
 
 
 def cap_learning(monkeypatch) -> None:
