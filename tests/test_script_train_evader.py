@@ -649,17 +649,16 @@ def run_batched_ppo_snippet(code: str, monkeypatch) -> list:
     return trained
 
 
-def test_readme_batched_ppo_snippet_runs_and_is_set_up_to_learn(tmp_path, monkeypatch):
+def test_docs_batched_ppo_snippet_runs_and_is_set_up_to_learn(tmp_path, monkeypatch):
     """Issue 18: the snippet monitors its episodes and updates every few thousand steps
     (64 copies x SB3's default n_steps of 2048 gave one update per 131k steps)."""
     from stable_baselines3.common.vec_env import VecMonitor, is_vecenv_wrapped
 
-    match = SNIPPET.search((ROOT / "README.md").read_text())
-    if match is None:
-        pytest.skip(
-            "README.md has no <!-- batched-ppo-snippet --> ... <!-- /batched-ppo-snippet --> "
-            "markers around the batched PPO snippet yet"
-        )
+    match = SNIPPET.search((ROOT / "docs" / "train.md").read_text())
+    assert match is not None, (
+        "docs/train.md has no <!-- batched-ppo-snippet --> ... <!-- /batched-ppo-snippet --> "
+        "markers around the batched PPO snippet"
+    )
     monkeypatch.chdir(tmp_path)  # where the snippet saves its model
     (model,) = run_batched_ppo_snippet(match.group(1), monkeypatch)
     rollout = model.n_steps * model.n_envs
