@@ -13,6 +13,7 @@ that embed them as opponents, :mod:`agents.envs`) builds on this one, and nothin
 imports it.
 """
 
+from ._jit import install as _announce_compiles
 from ._version import __version__
 from .registration import PETTINGZOO_ID as PETTINGZOO_ID
 from .registration import register as _register
@@ -21,3 +22,4 @@ from .workspace import Circle, Polygon, Rectangle, Workspace
 __all__ = ["Circle", "Polygon", "Rectangle", "Workspace", "__version__"]
 
 _register()
+_announce_compiles()  # one line on stderr when the kernels compile (pursuit_env._jit)

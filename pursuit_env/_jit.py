@@ -2,71 +2,55 @@
 
 Every kernel is compiled with ``cache=True``: the first use on a machine compiles them and
 writes the machine code to numba's cache (``__pycache__`` beside the sources, or
-``NUMBA_CACHE_DIR``); later processes load it in well under a second. The first
-:class:`~pursuit_env.sim.PursuitSim` or potential field of a process calls
-:func:`announce_compile`, which prints one line on stderr when a kernel has no cache entry
-yet (:data:`SENTINELS`), and nothing otherwise (nor with ``NUMBA_DISABLE_JIT=1``, where nothing compiles).
+``NUMBA_CACHE_DIR``); later processes load it in well under a second. A listener on
+numba's ``numba:compile`` event, which fires for a real compile and not for a load from
+the cache, prints one line on stderr when the first of this package's kernels starts
+compiling. Nothing is printed when everything is cached, nor with ``NUMBA_DISABLE_JIT=1``
+(nothing compiles), nor again in the processes the announcing one starts (worker pools,
+training runs): it sets :data:`ANNOUNCED`, which they inherit.
 """
 
 from __future__ import annotations
 
-import importlib
 import os
 import sys
-from collections.abc import Iterator
 
-__all__ = ["announce_compile", "kernels", "uncached"]
+from numba.core import event
 
-#: The kernels whose cache entries tell whether this machine has compiled the package: the
-#: largest ones of an env step and of a field step (a kernel inlined into others, or one
-#: only tests call, never gets an entry of its own, so not every kernel can tell).
-SENTINELS = (
-    ("motion", "move_and_capture"),
-    ("regions", "agent_summaries"),
-    ("observations", "observe"),
-    ("fields.substeps", "one_copy_substeps"),
-    ("fields.green", "combine_paths"),
+__all__ = ["ANNOUNCED", "MESSAGE", "CompileAnnouncer", "install"]
+
+#: Set in the environment once the line is printed (inherited by child processes).
+ANNOUNCED = "PURSUIT_ENV_COMPILE_ANNOUNCED"
+
+MESSAGE = (
+    "pursuit-env: compiling the numba kernels for this machine, once (up to a minute); "
+    "later runs load them from numba's cache"
 )
 
-_announced = False
+
+class CompileAnnouncer(event.Listener):
+    """Prints :data:`MESSAGE` at the first compile of a kernel of ``pursuit_env``."""
+
+    def on_start(self, ev: event.Event) -> None:
+        if os.environ.get(ANNOUNCED):
+            return
+        dispatcher = ev.data.get("dispatcher")
+        module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+        if module.split(".")[0] != "pursuit_env":
+            return
+        os.environ[ANNOUNCED] = "1"
+        print(MESSAGE, file=sys.stderr, flush=True)
+
+    def on_end(self, ev: event.Event) -> None:
+        pass
 
 
-def kernels() -> Iterator[object]:
-    """The :data:`SENTINELS`' dispatchers; none with ``NUMBA_DISABLE_JIT=1`` (plain functions)."""
-    from numba.core.registry import CPUDispatcher
-
-    for module, name in SENTINELS:
-        value = getattr(importlib.import_module(f"pursuit_env.{module}"), name)
-        if isinstance(value, CPUDispatcher):
-            yield value
+_listener: CompileAnnouncer | None = None
 
 
-def uncached() -> list[str] | None:
-    """The :data:`SENTINELS` without a cache entry (names), or None if numba's cache layout
-    is not the one this check knows (then it cannot tell)."""
-    missing = []
-    try:
-        for k in kernels():
-            index = k._cache._cache_file._index_path  # numba's cache index of the kernel
-            if not os.path.exists(index):
-                missing.append(f"{k.__module__}.{k.__name__}")
-    except AttributeError:
-        return None
-    return missing
-
-
-def announce_compile() -> None:
-    """Print one line on stderr, once per process, when the kernels will compile now."""
-    global _announced
-    if _announced:
-        return
-    _announced = True
-    missing = uncached()
-    if missing == []:
-        return
-    print(
-        "pursuit-env: compiling the numba kernels for this machine, once (up to a minute); "
-        "later runs load them from numba's cache",
-        file=sys.stderr,
-        flush=True,
-    )
+def install() -> None:
+    """Register the announcer with numba (once per process; at ``import pursuit_env``)."""
+    global _listener
+    if _listener is None:
+        _listener = CompileAnnouncer()
+        event.register("numba:compile", _listener)

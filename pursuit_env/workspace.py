@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from ._jit import announce_compile
 from ._validate import MAX_CELLS, finite, positive
 from .loaders import ascii_rows, check_grid_shape, grey_levels
 from .motion import clip_moves
@@ -104,7 +103,6 @@ class Workspace:
     occupancy: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        announce_compile()  # every kernel works on a workspace: the first one says it compiles
         h = positive("cell_size", self.cell_size)
         w = positive("width", self.width)
         ht = positive("height", self.height)

@@ -1,58 +1,70 @@
-"""The numba kernels' first compile is announced on one line (pursuit_env._jit), once per
-process, and only when the cache has no entry for them."""
+"""The numba kernels' first compile is announced on one line (pursuit_env._jit): at a real
+compile of one of the package's kernels, once, and never when numba's cache has them."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
+import types
 
-import numpy as np
+import pytest
 
 import pursuit_env._jit as jit
-from pursuit_env import pursuit_evasion_v0
 
-LINE = "pursuit-env: compiling the numba kernels for this machine"
-
-
-def test_announced_once_when_a_kernel_is_uncached(monkeypatch, capsys):
-    monkeypatch.setattr(jit, "_announced", False)
-    monkeypatch.setattr(jit, "uncached", lambda: ["pursuit_env.motion.move_and_capture"])
-    jit.announce_compile()
-    jit.announce_compile()
-    err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1 and err[0].startswith(LINE)
+CODE = (
+    "import numpy as np\n"
+    "from pursuit_env import pursuit_evasion_v0\n"
+    "env = pursuit_evasion_v0.parallel_env(map='open', max_cycles=3)\n"
+    "env.reset(seed=0)\n"
+    "env.step({a: np.zeros(2) for a in env.agents})\n"
+)
 
 
-def test_silent_when_every_kernel_is_cached(monkeypatch, capsys):
-    monkeypatch.setattr(jit, "_announced", False)
-    monkeypatch.setattr(jit, "uncached", lambda: [])
-    jit.announce_compile()
-    assert capsys.readouterr().err == ""
+def run(cache, **extra):
+    env = {k: v for k, v in os.environ.items() if k not in (jit.ANNOUNCED, "NUMBA_DISABLE_JIT")}
+    env |= {"NUMBA_CACHE_DIR": str(cache), **extra}
+    done = subprocess.run([sys.executable, "-c", CODE], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return done.stderr.splitlines()
 
 
-def test_after_an_env_step_and_a_field_step_the_sentinels_are_cached():
-    env = pursuit_evasion_v0.parallel_env(map="open", observe_field=True, max_cycles=5)
-    env.reset(seed=0)
-    env.step({a: np.zeros(2) for a in env.agents})
-    import agents
-
-    pursuer = agents.WavePursuer()
-    pursuer.reset(env, "pursuer_0")
-    pursuer.act()
-    missing = jit.uncached()
-    if os.environ.get("NUMBA_DISABLE_JIT") == "1":
-        assert missing == [] and list(jit.kernels()) == []
-    else:
-        assert missing == [], missing
-        assert len(list(jit.kernels())) == len(jit.SENTINELS)
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("numba-cache")
 
 
-def test_a_fresh_cache_announces_on_stderr(tmp_path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    env.pop("NUMBA_DISABLE_JIT", None)
-    code = "from pursuit_env import Workspace; Workspace(width=4.0, height=4.0, cell_size=0.5)"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    lines = out.stderr.splitlines()
-    assert [x for x in lines if x.startswith(LINE)] == lines and len(lines) == 1
+def test_a_fresh_cache_announces_once(cache):
+    assert run(cache) == [jit.MESSAGE]
+
+
+def test_a_warm_cache_says_nothing(cache):
+    run(cache)  # warm (if the test above did not run first)
+    assert run(cache) == []
+
+
+def test_a_child_of_the_announcing_process_says_nothing(tmp_path):
+    assert run(tmp_path, **{jit.ANNOUNCED: "1"}) == []
+
+
+def test_the_jit_off_says_nothing(tmp_path):
+    assert run(tmp_path, NUMBA_DISABLE_JIT="1") == []
+
+
+def fake_event(module: str):
+    def f():
+        pass
+
+    f.__module__ = module
+    return types.SimpleNamespace(data={"dispatcher": types.SimpleNamespace(py_func=f)})
+
+
+def test_only_this_packages_kernels_count(monkeypatch, capsys):
+    monkeypatch.setenv(jit.ANNOUNCED, "")  # restored after the test
+    listener = jit.CompileAnnouncer()
+    listener.on_start(fake_event("someone_else.kernels"))
+    assert capsys.readouterr().err == "" and jit.ANNOUNCED not in os.environ
+    listener.on_start(fake_event("pursuit_env.motion"))
+    listener.on_start(fake_event("pursuit_env.fields.green"))
+    assert capsys.readouterr().err == jit.MESSAGE + "\n"
+    assert os.environ[jit.ANNOUNCED] == "1"
