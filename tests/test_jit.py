@@ -63,7 +63,7 @@ def test_only_this_packages_kernels_count(monkeypatch, capsys):
     monkeypatch.setenv(jit.ANNOUNCED, "")  # restored after the test
     listener = jit.CompileAnnouncer()
     listener.on_start(fake_event("someone_else.kernels"))
-    assert capsys.readouterr().err == "" and jit.ANNOUNCED not in os.environ
+    assert capsys.readouterr().err == "" and not os.environ[jit.ANNOUNCED]
     listener.on_start(fake_event("pursuit_env.motion"))
     listener.on_start(fake_event("pursuit_env.fields.green"))
     assert capsys.readouterr().err == jit.MESSAGE + "\n"
