@@ -103,13 +103,20 @@ def with_captures(
     """The :func:`summaries` for the infos of a step with captures.
 
     A captured evader leaves the game, so :func:`summaries` sees no opponent for it (and,
-    in a 1v1, none for its pursuer either): distance inf and ``no_path`` True, which would
-    read as "no path" on every capture. For the capture step's infos instead, each evader
-    captured in it and its captor (the active pursuer whose segment came closest to the
-    evader's during the step, :func:`pursuit_env.sim.closest_approach`) get that closest
-    approach as ``distance_to_nearest_opponent`` (at most ``capture_radius``; the
-    captor keeps a nearer remaining evader's distance) and ``no_path`` False. The rewards
-    and the next step's distance shaping use the unpatched summaries.
+    when it was the last, none for the pursuers either): distance inf and ``no_path``
+    True, which would read as "no path" on every capture. For the capture step's infos
+    instead:
+
+    - each evader captured in it and its captor (the pursuer whose segment came closest
+      to the evader's during the step, :func:`pursuit_env.sim.closest_approach`, as the
+      capture rule measures) get that closest approach as
+      ``distance_to_nearest_opponent`` (at most ``capture_radius``; the captor keeps a
+      nearer remaining evader's distance) and ``no_path`` False;
+    - a pursuer left with no evader (the step ended the episode) gets its closest
+      approach to the evaders captured in the step, and ``no_path`` False when it shares
+      a free component with one of them.
+
+    The rewards and the next step's distance shaping use the unpatched summaries.
 
     Parameters
     ----------
@@ -127,16 +134,24 @@ def with_captures(
     n_p = sim.n_pursuers
     pos = sim.batch_positions
     start, active = before
-    for b, j in zip(*np.nonzero(newly), strict=True):
-        e = n_p + j
+    for b in np.flatnonzero(newly.any(axis=1)):
         pursuers = np.flatnonzero(active[b])
+        evaders = n_p + np.flatnonzero(newly[b])
         d = closest_approach(
-            start[b, pursuers], pos[b, pursuers], start[b, e : e + 1], pos[b, e : e + 1]
-        )[:, 0]
-        k = int(np.argmin(d))
-        captor, dist = int(pursuers[k]), float(d[k])
-        nearest[b, e], no_path[b, e] = dist, False
-        nearest[b, captor], no_path[b, captor] = min(nearest[b, captor], dist), False
+            start[b, pursuers], pos[b, pursuers], start[b, evaders], pos[b, evaders]
+        )
+        for j, e in enumerate(evaders):
+            k = int(np.argmin(d[:, j]))
+            captor, dist = int(pursuers[k]), float(d[k, j])
+            nearest[b, e], no_path[b, e] = dist, False
+            nearest[b, captor], no_path[b, captor] = min(nearest[b, captor], dist), False
+        left = [k for k, i in enumerate(pursuers) if np.isinf(nearest[b, i])]
+        if left:  # no evader left for them: the ones just captured count
+            comps = sim.workspace.component_of(np.concatenate([pos[b, pursuers], pos[b, evaders]]))
+            for k in left:
+                i = pursuers[k]
+                nearest[b, i] = float(d[k].min())
+                no_path[b, i] = comps[k] not in comps[len(pursuers) :]
     return nearest, no_path
 
 

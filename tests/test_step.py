@@ -12,6 +12,7 @@ import pytest
 from pursuit_env import pursuit_evasion_v0
 from pursuit_env.batch import BatchedCopies
 from pursuit_env.maps import make_map
+from pursuit_env.sim import closest_approach
 
 
 def play_to_capture(**kw):
@@ -49,24 +50,53 @@ def test_1v1_capture_step_gives_both_the_capture_distance_and_a_path():
     assert infos["evader_0"]["no_path"] is False and infos["pursuer_0"]["no_path"] is False
     # the closest approach of the two segments of the step (both move linearly)
     pos = env.unwrapped.sim.positions
-    from pursuit_env.sim import closest_approach
-
     assert d_e == pytest.approx(
         float(closest_approach(before[:1], pos[:1], before[1:], pos[1:])[0, 0])
     )
 
 
-def test_the_captor_is_the_pursuer_that_came_closest_and_the_other_gets_nothing():
-    # pursuer_0 is next to the evader; pursuer_1 far away
-    env, _, (_, _, _, _, infos) = play_to_capture(
+def test_the_captor_is_the_pursuer_that_came_closest_and_the_others_see_the_capture():
+    # pursuer_0 is next to the evader; pursuer_1 far away, in the same free space
+    env, before, (_, _, _, _, infos) = play_to_capture(
         n_pursuers=2,
         starts={"pursuer_0": (3.0, 5.0), "pursuer_1": (15.0, 15.0), "evader_0": (4.0, 5.0)},
     )
+    d_e = infos["evader_0"]["distance_to_nearest_opponent"]
+    assert infos["pursuer_0"]["distance_to_nearest_opponent"] == d_e
+    assert infos["pursuer_0"]["no_path"] is False and infos["evader_0"]["no_path"] is False
+    # the episode is over for pursuer_1 too: its closest approach to the captured evader,
+    # and a path to it (one free component), not inf and True
+    pos = env.unwrapped.sim.positions
+    far = float(closest_approach(before[1:2], pos[1:2], before[2:], pos[2:])[0, 0])
+    assert infos["pursuer_1"]["distance_to_nearest_opponent"] == pytest.approx(far)
+    assert far > d_e and infos["pursuer_1"]["no_path"] is False
+
+
+def test_a_pursuer_walled_off_from_the_capture_keeps_no_path():
+    from pursuit_env import Workspace
+
+    rows = [
+        "####################",
+        "#........#.........#",
+        "#........#.........#",
+        "#........#.........#",
+        "####################",
+    ]
+    ws = Workspace.from_ascii("\n".join(rows))
+    assert ws.n_components == 2
+    h = ws.cell_size
+    env, _, (_, _, _, _, infos) = play_to_capture(
+        map=ws,
+        n_pursuers=2,
+        starts={
+            "pursuer_0": (2.5 * h, 2.5 * h),
+            "evader_0": (4.5 * h, 2.5 * h),
+            "pursuer_1": (15.5 * h, 2.5 * h),
+        },
+    )
     assert infos["pursuer_0"]["no_path"] is False
-    assert math.isfinite(infos["pursuer_0"]["distance_to_nearest_opponent"])
-    # the game is over for pursuer_1 too (no evader left), and it caught nobody
     assert infos["pursuer_1"]["no_path"] is True
-    assert infos["pursuer_1"]["distance_to_nearest_opponent"] == math.inf
+    assert math.isfinite(infos["pursuer_1"]["distance_to_nearest_opponent"])
 
 
 def test_a_captor_with_an_evader_left_keeps_the_nearer_distance():
