@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["checkout_root", "models_dir", "shipped_models"]
+__all__ = ["checkout_root", "install_hint", "models_dir", "shipped_models"]
 
 _AGENTS = Path(__file__).resolve().parent
 
@@ -45,3 +45,18 @@ def shipped_models() -> dict[str, Path]:
     if folder is None:
         return {}
     return {p.stem: p for p in sorted(folder.glob("*.zip")) if p.with_suffix(".json").is_file()}
+
+
+def install_hint(extra: str) -> str:
+    """How to add the optional ``extra`` (``"train"``, ``"viz"``, ...) to this install.
+
+    The package installs from its checkout (it is not on a package index): the path is
+    this checkout's when the package runs from one, else a placeholder. The extras that
+    pull torch (``train``, ``ray``) say to install a CPU build of torch first.
+    """
+    root = checkout_root()
+    where = "/path/to/pursuit-env" if root is None else str(root)
+    line = f'pip install "{where}[{extra}]"'
+    if extra in ("train", "ray"):
+        line = f"install torch first (a CPU build: see the README's Quick start), then {line}"
+    return line

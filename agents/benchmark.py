@@ -77,6 +77,7 @@ from pursuit_env.maps import load as load_map
 from pursuit_env.maps import make_map
 from pursuit_env.rollout import run_episode
 
+from ._paths import install_hint
 from .base import Policy
 from .pool import fresh_worker_pool, stop_workers
 
@@ -92,6 +93,7 @@ __all__ = [
     "Job",
     "Result",
     "check_env_kwargs",
+    "check_policy",
     "describe",
     "env_config",
     "episode_key",
@@ -231,9 +233,11 @@ def build(spec: str, root: str | None = None) -> Policy:
     return agents.make_policy(name, **kwargs)
 
 
-#: Where one agent's spec ends and the next one's begins in a team spec: a ``+`` before
-#: a name (a letter or ``_``), so numbers such as ``1e+3`` stay whole.
-_TEAM_SEPARATOR = re.compile(r"\+(?=[A-Za-z_])")
+#: Where one agent's spec ends and the next one's begins in a team spec: a ``+`` followed
+#: by a whole policy name (``Name`` or ``package.module.Class``, then ``:``, ``+`` or the
+#: end) and not right after ``=``; so ``1e+3``, ``heading=+inf`` and a path such as
+#: ``path=runs/ppo+bc/model.zip`` stay whole.
+_TEAM_SEPARATOR = re.compile(r"(?<!=)\+(?=[A-Za-z_][\w.]*(?::|\+|$))")
 
 
 def team_specs(spec: str, n: int | None = None) -> list[str]:
@@ -241,7 +245,9 @@ def team_specs(spec: str, n: int | None = None) -> list[str]:
 
     A single spec plays every agent of the team (a copy each); specs joined by ``+``
     give one per agent, in order (``pursuer_0``, ``pursuer_1``, ...). A ``+`` separates
-    two specs where a name follows it; elsewhere (``speed=1e+3``) it is part of a value.
+    two specs where a whole policy name follows it (then ``:``, ``+`` or the end) and no
+    ``=`` precedes it; elsewhere (``speed=1e+3``, ``heading=+inf``,
+    ``path=runs/ppo+bc/model.zip``) it is part of a value.
 
     Parameters
     ----------
@@ -1028,6 +1034,47 @@ def _check_speed_ratios(
     return [float(r) for r in ratios]
 
 
+def check_policy(
+    spec: str,
+    agent_id: str,
+    envs: Mapping[str, Any],
+    *,
+    root: str | None = None,
+    seed: int = 0,
+    label: str | None = None,
+) -> Policy:
+    """The policy of one agent's ``spec``, checked before any episode is played.
+
+    It is built (:func:`build`, with ``root`` for relative paths and modules of one's
+    own), must play the team of ``agent_id``, and is reset as ``agent_id`` on every env of
+    ``envs`` (map name -> env, the name said in an error, none if empty; some parameters
+    are checked only at reset, such as a learned model's observation layout).
+
+    Raises
+    ------
+    ValueError
+        One line naming the spec (or ``label``) and why, whatever the policy raised (a
+        class of one's own may raise anything).
+    """
+    where = spec if label is None else label
+    team = agent_id.split("_")[0]
+    try:
+        policy = build(spec, root)
+    except Exception as e:
+        raise ValueError(f"{where}: {_why(e)}") from None
+    plays = getattr(policy, "team", "any")
+    if plays not in ("any", team):
+        raise ValueError(f"{where} plays the {plays} team, not the {team}s")
+    for m, env in envs.items():
+        env.reset(seed=seed)
+        try:
+            policy.reset(env, agent_id, rng=np.random.default_rng(0))
+        except Exception as e:
+            on = f" on map {m}" if m else ""
+            raise ValueError(f"{spec}{on}: {_why(e)}") from None
+    return policy
+
+
 def _check_policies(
     option: str,
     team: str,
@@ -1038,29 +1085,17 @@ def _check_policies(
     seed_offset: int,
 ) -> None:
     """Every team spec parses, fits the team, builds, plays ``team`` and resets on each map."""
-    built: dict[str, Any] = {}
     for spec in specs:
         try:
             per_agent = team_specs(spec, n)
         except ValueError as e:
             raise _error(option, f"{e} ({team}s: n_{team}s={n})") from None
         for k, one in enumerate(per_agent):
-            if one not in built:
-                where = f"{spec}" if one == spec else f"{spec}: {one}"
-                try:
-                    policy = build(one, root)
-                except Exception as e:  # a class of one's own may raise anything
-                    raise _error(option, f"{where}: {_why(e)}") from None
-                plays = getattr(policy, "team", "any")
-                if plays not in ("any", team):
-                    raise _error(option, f"{where} plays the {plays} team, not the {team}s")
-                built[one] = policy
-            for m, env in envs.items():  # parameters some policies check only at reset
-                env.reset(seed=seed_offset)
-                try:
-                    built[one].reset(env, f"{team}_{k}", rng=np.random.default_rng(0))
-                except Exception as e:
-                    raise _error(option, f"{one} on map {m}: {_why(e)}") from None
+            label = spec if one == spec else f"{spec}: {one}"
+            try:
+                check_policy(one, f"{team}_{k}", envs, root=root, seed=seed_offset, label=label)
+            except ValueError as e:
+                raise _error(option, str(e)) from None
 
 
 def _make_out_dir(out: Path) -> None:
@@ -1237,11 +1272,11 @@ def run_benchmark(
     if backend != "ray" and (address or ship_code):
         raise _error("backend", "address and ship_code go with the ray backend")
     if backend == "ray" and importlib.util.find_spec("ray") is None:
-        raise _error("backend", "ray needs the 'ray' extra (pip install 'pursuit-env[ray]')")
+        raise _error("backend", f"ray needs the 'ray' extra ({install_hint('ray')})")
     if plot and out_dir is not None and importlib.util.find_spec("matplotlib") is None:
         raise _error(
             None,
-            "the heat map needs matplotlib (the viz extra: pip install 'pursuit-env[viz]'); "
+            f"the heat map needs matplotlib (the viz extra: {install_hint('viz')}); "
             "install it, or pass --no-plot (plot=False)",
         )
     if resume and out_dir is None:

@@ -46,7 +46,7 @@ import numpy as np
 from pursuit_env.config import EnvConfig
 from pursuit_env.sim import PursuitSim, SimView
 
-from ._paths import shipped_models
+from ._paths import install_hint, shipped_models
 from .base import Policy, as_action
 from .model_config import LAYOUT_KEYS, read_config, recorded_layout
 
@@ -66,9 +66,7 @@ def _import_sb3():
         import stable_baselines3
     except ImportError as e:  # pragma: no cover - the train extra is installed in CI
         raise ImportError(
-            "LearnedPolicy needs stable-baselines3 (the 'train' extra): install torch first "
-            "(a CPU build, so pip does not pull a CUDA one; see the README), then "
-            "pip install '.[train]' in the checkout"
+            f"LearnedPolicy needs stable-baselines3 (the 'train' extra): {install_hint('train')}"
         ) from e
     return stable_baselines3
 

@@ -14,12 +14,13 @@ command that needs an extra (``train``: stable-baselines3) does not slow the oth
 from __future__ import annotations
 
 import importlib
+import os
 import shlex
 import sys
 from collections.abc import Sequence
 from typing import Any
 
-from agents._paths import checkout_root
+from agents._paths import checkout_root, install_hint
 
 __all__ = ["COMMANDS", "checked_policy", "checkout_root", "command_line", "main"]
 
@@ -75,25 +76,19 @@ def command_line(prog: str, argv: Sequence[str]) -> str:
 
 
 def checked_policy(ap: Any, option: str, spec: str, env: Any, agent_id: str, seed: int = 0) -> Any:
-    """The policy of ``spec`` for ``agent_id``, checked by a reset on ``env``.
+    """The policy of ``spec`` for ``agent_id``, checked on ``env`` before the command runs
+    (:func:`agents.benchmark.check_policy`: built, of the agent's team, reset on ``env``;
+    relative paths and modules of one's own are taken from the current folder).
 
-    A spec that does not parse, names no policy, has a parameter the policy does not take,
-    plays the other team or does not fit the env (e.g. a learned model's observation
-    layout) is refused by ``ap.error``: one line naming ``option`` and the spec, exit
-    status 2. The policy returned is fresh (the check resets a spare).
+    Anything wrong is refused by ``ap.error``: one line naming ``option`` and the spec,
+    exit status 2.
     """
-    import agents
+    from agents.benchmark import check_policy
 
-    team = agent_id.split("_")[0]
     try:
-        policy = agents.from_spec(spec)
-        if policy.team not in ("any", team):
-            raise ValueError(f"it plays the {policy.team} team, not the {team}s")
-        env.reset(seed=seed)
-        agents.from_spec(spec).reset(env, agent_id)
-    except (ImportError, OSError, TypeError, ValueError) as e:
-        ap.error(f"argument {option}: {spec}: {e}")
-    return policy
+        return check_policy(spec, agent_id, {"": env}, root=os.getcwd(), seed=seed)
+    except ValueError as e:
+        ap.error(f"argument {option}: {e}")
 
 
 def _usage() -> str:
@@ -113,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``pursuit-env`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help"):
-        print(_usage())
+        print(_usage(), file=sys.stdout if args else sys.stderr)
         return 0 if args else 2
     if args[0] == "--version":
         from pursuit_env import __version__
@@ -137,10 +132,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(
             f"{prog}: error: needs the {EXTRAS[top]!r} extra (no module {top!r}): "
-            f'pip install "pursuit-env[{EXTRAS[top]}]" (torch first: see the README)'
-            if EXTRAS[top] == "train"
-            else f"{prog}: error: needs the {EXTRAS[top]!r} extra (no module {top!r}): "
-            f'pip install "pursuit-env[{EXTRAS[top]}]"',
+            f"{install_hint(EXTRAS[top])}",
             file=sys.stderr,
         )
         return 2

@@ -169,10 +169,10 @@ class Args:
         help="observe_field=True: the observations carry the field features (for learned "
         "policies trained with them; scripted policies do not read observations)",
     )
-    visibility: str = arg(
-        "full",
+    visibility: str | None = arg(
+        None,
         help="who sees whom: full, or line_of_sight through clutter (scripted policies "
-        "see everything unless given information=observed)",
+        "see everything unless given information=observed) (default: full, the env's)",
         choices=["full", "line_of_sight"],
     )
     sensing_radius: float | None = arg(
@@ -213,7 +213,7 @@ class Args:
 #: The env settings that have an option of their own, with its default.
 OPTION_KEYS = {
     "observe_field": ("--observe-field", False),
-    "visibility": ("--visibility", "full"),
+    "visibility": ("--visibility", None),  # None: not given (full is the env's default)
     "sensing_radius": ("--sensing-radius", None),
     "observe_last_seen": ("--observe-last-seen", False),
 }

@@ -6,7 +6,7 @@ played: evaders by survival time (one-sided Mann-Whitney U), pursuers by capture
 (one-sided Fisher's exact test). Prints a Markdown table; ``--out`` also writes it.
 
 Run:  pursuit-env compare --episodes EPISODES.csv [MORE.csv ...] \
-          --team evader --candidate LearnedPolicy:path=models/evader.zip \
+          --team evader --candidate LearnedPolicy:model=evader \
           --reference HarmonicEvader
 """
 

@@ -46,10 +46,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from agents.benchmark import read_episodes
+from agents.benchmark import map_config, read_episodes
 from agents.league import League, Plan, cross_play, cross_play_markdown, gains, plot_gains
 from pursuit_env.cli import ArgsParser, arg, one_line
 from pursuit_env.jsonio import write_json
+from pursuit_env.maps import make_map
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -90,6 +91,12 @@ def check(args: Args) -> Plan:
             raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {getattr(args, name)}")
     if args.address and args.backend != "ray":
         raise ValueError("--address goes with --backend ray")
+    try:  # the cross-play's maps, before hours of training
+        cfg = map_config(args.eval_maps, args.eval_seed_offset)
+        if isinstance(cfg["map"], str):
+            make_map(cfg["map"], **cfg.get("map_options", {}))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"--eval-maps: {one_line(e)}") from None
     return Plan(
         generations=args.generations, budget_s=args.budget_s, opponents=args.opponents,
         n_envs=args.n_envs, groups=args.groups, rotate_every=args.rotate_every, seed=args.seed,

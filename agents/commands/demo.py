@@ -7,7 +7,7 @@ pursuer's wave potential, and the distance over time), ``demo.gif`` (the episode
 the pursuer's own wave potential) and ``demo_frame.png`` (its middle frame).
 
 Run:  pursuit-env demo [--seed 0] [--out-dir .] [--no-gif] [--evader-speed 1.0]
-      [--pursuer WavePursuer] [--evader HarmonicEvader | LearnedPolicy:path=models/evader_ppo.zip]
+      [--pursuer WavePursuer] [--evader HarmonicEvader | LearnedPolicy:model=evader_ppo --max-cycles 300]
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ class Args:
     pursuer: str = arg("WavePursuer", help="policy spec, e.g. WavePursuer:ode=paper")
     evader: str = arg(
         "HarmonicEvader",
-        help="policy spec, e.g. LearnedPolicy:path=models/evader_ppo.zip (the shipped learned evader)",
+        help="policy spec, e.g. LearnedPolicy:model=evader_ppo with --max-cycles 300 (the first shipped learned evader, in its training's settings)",
     )
 
 

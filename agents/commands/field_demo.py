@@ -9,9 +9,11 @@ Run:  pursuit-env field-demo [--out field_demo.png] [--seed 0]
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -62,7 +64,11 @@ def plot(field: HarmonicField, path: np.ndarray, out: str) -> None:
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env field-demo") -> int:
-    args = ArgsParser(Args, prog=prog, description=__doc__).parse(argv)
+    ap = ArgsParser(Args, prog=prog, description=__doc__)
+    args = ap.parse(argv)
+    folder = Path(args.out).expanduser().resolve().parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        ap.error(f"argument --out: {str(folder)!r} is not a folder this user can write to")
     rng = np.random.default_rng(args.seed)
     ws = make_map("corridor")
     target = np.array([42.0, 8.0]) + rng.uniform(-2, 2, 2)

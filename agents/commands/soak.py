@@ -36,7 +36,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from agents.soak import MODES, check, env_soak, field_soak, summary_markdown
-from pursuit_env.cli import ArgsParser, arg
+from pursuit_env.cli import ArgsParser, arg, one_line
+from pursuit_env.maps import make_map
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,10 @@ def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env soak") -> i
         ap.error("--steps and --field-steps must be >= 0 and --windows >= 1")
     if not 0 <= args.warmup_windows < args.windows:
         ap.error("--warmup-windows must be in [0, --windows)")
+    try:
+        make_map(args.map)
+    except (TypeError, ValueError) as e:
+        ap.error(f"argument --map: {one_line(e)}")
 
     def progress(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)

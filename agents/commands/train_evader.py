@@ -25,7 +25,7 @@ Examples (docs/training.md has the commands behind the shipped model):
   pursuit-env train --time-budget-s 600 --env-kwargs '{"max_cycles": 300}'
   pursuit-env train --env-id PursuitEnv/Pursue-v0 --opponents RandomEvader
   pursuit-env train --learner pursuer_0 --opponents LearnedPolicy \\
-      --opponent-kwargs '{"path": "models/evader_ppo.zip"}'
+      --opponent-kwargs '{"model": "evader"}'
   pursuit-env train --algo sac --n-envs 1 --total-timesteps 20000
   pursuit-env train --normalize --frame-stack 4 --vec-env batched --n-envs 32
   pursuit-env train --env-id PursuitEnv/Pursue-v0 --bc-from WavePursuer
@@ -110,7 +110,7 @@ class Args:
     )
     opponent_kwargs: str = arg(
         "{}",
-        help='JSON dict of parameters for opponents given by name, e.g. \'{"path": "models/evader_ppo.zip"}\'',
+        help='JSON dict of parameters for opponents given by name, e.g. \'{"model": "evader"}\'',
     )
     env_kwargs: str = arg(
         "{}",

@@ -50,7 +50,7 @@ from agents.rllib_training import (
     team_setup,
     write_config,
 )
-from pursuit_env.cli import ArgsParser, arg
+from pursuit_env.cli import ArgsParser, arg, one_line
 
 #: The name the env is registered under with Ray Tune.
 ENV_NAME = "pursuit_evasion_v0"
@@ -126,18 +126,22 @@ class Args:
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "pursuit-env train-rllib") -> int:
-    args = ArgsParser(Args, prog=prog, description=__doc__).parse(argv)
+    ap = ArgsParser(Args, prog=prog, description=__doc__)
+    args = ap.parse(argv)
     try:
         learned, train, scripted = team_setup(args.pursuer, args.evader, args.train)
+    except (ValueError, TypeError) as e:
+        ap.error(one_line(e))
+    try:
         cfg = env_config(args.map, args.max_cycles, args.env_kwargs, scripted)
-    except (ValueError, TypeError, json.JSONDecodeError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    except json.JSONDecodeError as e:
+        ap.error(f"argument --env-kwargs: not JSON: {e}")
+    except (ValueError, TypeError) as e:
+        ap.error(one_line(e))
     try:
         ray, started = init_ray(args.address, args.num_cpus, ship_code=args.ship_code)
     except ImportError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        ap.error(one_line(e))
     import gymnasium
     from ray.tune.registry import register_env
 

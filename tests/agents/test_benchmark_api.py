@@ -403,3 +403,38 @@ def test_ray_tasks_play_the_jobs_of_the_process_pool(monkeypatch, tmp_path):
     local = []
     assert bm.run_local(jobs, 1, str(tmp_path), local.append) == []
     assert cpus == 3 and repr(got) == repr(local)
+
+
+@pytest.mark.parametrize(
+    "spec, want",
+    [
+        ("WavePursuer+PurePursuit", ["WavePursuer", "PurePursuit"]),
+        ("LinearTarget:speed=1e+3+PurePursuit", ["LinearTarget:speed=1e+3", "PurePursuit"]),
+        ("LinearTarget:heading=+inf", ["LinearTarget:heading=+inf"]),
+        ("LearnedPolicy:path=runs/ppo+bc/model.zip", ["LearnedPolicy:path=runs/ppo+bc/model.zip"]),
+        ("pkg.mod.Cls:g=2+PurePursuit:a=1", ["pkg.mod.Cls:g=2", "PurePursuit:a=1"]),
+    ],
+)
+def test_a_plus_separates_specs_only_before_a_whole_policy_name(spec, want):
+    assert bm.team_specs(spec) == want
+
+
+def test_check_policy_names_the_spec_whatever_the_policy_raises(tmp_path, monkeypatch):
+    (tmp_path / "raising_policy.py").write_text(
+        "from agents import ScriptedPolicy\n"
+        "class Bad(ScriptedPolicy):\n"
+        "    team = 'pursuer'\n"
+        "    def _reset(self, view):\n"
+        "        raise KeyError('boom')\n"
+        "    def _decide(self, view):\n"
+        "        return view.positions[0] * 0\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from pursuit_env import pursuit_evasion_v0
+
+    env = pursuit_evasion_v0.parallel_env(map="open")
+    with pytest.raises(ValueError, match=r"^raising_policy.Bad on map open: KeyError: 'boom'$"):
+        bm.check_policy("raising_policy.Bad", "pursuer_0", {"open": env})
+    with pytest.raises(ValueError, match=r"^WavePursuer plays the pursuer team, not the evaders$"):
+        bm.check_policy("WavePursuer", "evader_0", {"open": env})
+    assert type(bm.check_policy("PurePursuit", "pursuer_0", {"": env})).__name__ == "PurePursuit"

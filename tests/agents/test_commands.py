@@ -197,3 +197,78 @@ def test_installed_outside_a_checkout_the_models_and_the_command_work(wheel, tmp
 def test_citation_cff_carries_the_package_version():
     text = (ROOT / "CITATION.cff").read_text()
     assert f"\nversion: {pursuit_env.__version__}\n" in text
+
+
+def one_error_line(capsys, argv) -> str:
+    """The stderr of ``pursuit-env *argv``, which must exit 2 with one line."""
+    try:
+        status = commands.main(argv)
+    except SystemExit as e:
+        status = e.code
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert err.count("\n") == 1, err
+    return err
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["soak", "--map", "nope", "--steps", "10"], "argument --map: unknown map 'nope'"),
+        (["field-demo", "--out", "/nonexistent_dir/x.png"], "argument --out: '/nonexistent_dir'"),
+        (["demo", "--pursuer", "WavePursuer:dampin=2"], "did you mean 'damping'?"),
+        (["demo", "--evader", "WavePursuer"], "plays the pursuer team, not the evaders"),
+        (["profile", "--pursuer", "Nope"], "unknown policy 'Nope'"),
+        (["sweep-wave", "--map", "mazee"], "argument --map: unknown map 'mazee'"),
+        (["benchmark", "--maps", "mazee"], "unknown map 'mazee'"),
+        (
+            [
+                "benchmark",
+                "--visibility",
+                "full",
+                "--env-kwargs",
+                '{"visibility": "line_of_sight"}',
+            ],
+            "'visibility' is also given by --visibility",
+        ),
+    ],
+)
+def test_typos_are_one_line_and_exit_2(capsys, argv, says):
+    assert says in one_error_line(capsys, argv)
+
+
+def test_cotrain_checks_its_evaluation_maps_before_training(capsys, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "run"
+    err = one_error_line(capsys, ["cotrain", "--eval-maps", "mazee", "--out-dir", str(out)])
+    assert "--eval-maps: unknown map 'mazee'" in err and not out.exists()
+
+
+def test_a_policy_module_in_the_working_folder_is_found(capsys, tmp_path, monkeypatch):
+    (tmp_path / "folder_policy.py").write_text(
+        "from agents import ScriptedPolicy\n"
+        "class Bad(ScriptedPolicy):\n"
+        "    team = 'pursuer'\n"
+        "    def _reset(self, view):\n"
+        "        raise KeyError('boom')\n"
+        "    def _decide(self, view):\n"
+        "        return view.positions[0] * 0\n"
+    )
+    monkeypatch.chdir(tmp_path)
+    err = one_error_line(capsys, ["demo", "--pursuer", "folder_policy.Bad"])
+    assert "argument --pursuer: folder_policy.Bad: KeyError: 'boom'" in err
+
+
+def test_no_command_prints_the_usage_on_stderr(capsys):
+    assert commands.main([]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith("usage: pursuit-env <command>")
+
+
+def test_install_hints_name_this_checkout():
+    from agents._paths import install_hint
+
+    assert install_hint("viz") == f'pip install "{ROOT}[viz]"'
+    assert install_hint("train").startswith(
+        "install torch first"
+    ) and f'"{ROOT}[train]"' in install_hint("train")
