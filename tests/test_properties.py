@@ -254,16 +254,25 @@ def check_visibility(env, obs: dict) -> None:
                     assert o[lay.memory_of(j)].tolist() == [0.0, 0.0, 1.0]
 
 
-def check_infos(env, infos: dict) -> None:
+def check_infos(env, infos: dict, before: dict | None = None) -> None:
+    """The infos after a reset, or after a step from the state ``before``."""
     sim = env.sim
+    n_p = sim.n_pursuers
+    newly = np.zeros(sim.n_evaders, bool) if before is None else sim.captured & ~before["captured"]
     for a, info in infos.items():
         i = env.possible_agents.index(a)
         assert np.isfinite(info["position"]).all()
         assert np.array_equal(info["position"], sim.positions[i])
         d = info["distance_to_nearest_opponent"]
         assert not math.isnan(d) and d >= 0.0
-        rows = slice(sim.n_pursuers, None) if i < sim.n_pursuers else slice(0, sim.n_pursuers)
-        assert math.isfinite(d) == bool(sim.active[rows].any()), (a, d)
+        rows = slice(n_p, None) if i < n_p else slice(0, n_p)
+        has_opponent = bool(sim.active[rows].any())
+        if i >= n_p and newly[i - n_p]:  # captured in this step: the capture's distance
+            assert d <= env.config.capture_radius * (1 + 1e-9) and info["no_path"] is False
+        elif i < n_p and newly.any() and not has_opponent:  # the capture ended the episode
+            assert math.isfinite(d), (a, d)
+        else:
+            assert math.isfinite(d) == has_opponent, (a, d)
         if i >= sim.n_pursuers:
             assert info["captured"] is bool(sim.captured[i - sim.n_pursuers])
 
@@ -283,7 +292,7 @@ def check_step(env, before: dict, live: list[str], out) -> None:
     # -- dictionaries: keyed by the agents live before the step
     assert set(obs) == set(rew) == set(term) == set(trunc) == set(infos) == set(live)
     check_observations(env, obs)
-    check_infos(env, infos)
+    check_infos(env, infos, before)
     # -- rewards: finite and zero-sum
     r = np.array(list(rew.values()))
     assert np.isfinite(r).all(), rew
