@@ -419,16 +419,19 @@ def test_a_plus_separates_specs_only_before_a_whole_policy_name(spec, want):
     assert bm.team_specs(spec) == want
 
 
+#: A module of one's own whose pursuer ``Bad`` raises a KeyError at reset.
+RAISING_POLICY = """from agents import ScriptedPolicy
+class Bad(ScriptedPolicy):
+    team = "pursuer"
+    def _reset(self, view):
+        raise KeyError("boom")
+    def _decide(self, view):
+        return view.positions[0] * 0
+"""
+
+
 def test_check_policy_names_the_spec_whatever_the_policy_raises(tmp_path, monkeypatch):
-    (tmp_path / "raising_policy.py").write_text(
-        "from agents import ScriptedPolicy\n"
-        "class Bad(ScriptedPolicy):\n"
-        "    team = 'pursuer'\n"
-        "    def _reset(self, view):\n"
-        "        raise KeyError('boom')\n"
-        "    def _decide(self, view):\n"
-        "        return view.positions[0] * 0\n"
-    )
+    (tmp_path / "raising_policy.py").write_text(RAISING_POLICY)
     monkeypatch.syspath_prepend(str(tmp_path))
     from pursuit_env import pursuit_evasion_v0
 

@@ -245,15 +245,9 @@ def test_cotrain_checks_its_evaluation_maps_before_training(capsys, tmp_path):
 
 
 def test_a_policy_module_in_the_working_folder_is_found(capsys, tmp_path, monkeypatch):
-    (tmp_path / "folder_policy.py").write_text(
-        "from agents import ScriptedPolicy\n"
-        "class Bad(ScriptedPolicy):\n"
-        "    team = 'pursuer'\n"
-        "    def _reset(self, view):\n"
-        "        raise KeyError('boom')\n"
-        "    def _decide(self, view):\n"
-        "        return view.positions[0] * 0\n"
-    )
+    from test_benchmark_api import RAISING_POLICY
+
+    (tmp_path / "folder_policy.py").write_text(RAISING_POLICY)
     monkeypatch.chdir(tmp_path)
     err = one_error_line(capsys, ["demo", "--pursuer", "folder_policy.Bad"])
     assert "argument --pursuer: folder_policy.Bad: KeyError: 'boom'" in err
