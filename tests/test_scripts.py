@@ -177,7 +177,10 @@ def test_demo_prints_outcome_and_writes_png_and_gif(tmp_path, capsys):
         (["--evader-speed", "inf"], "argument --evader-speed: must be a finite number > 0"),
         (["--pursuer", "NoSuchPursuer"], "argument --pursuer: NoSuchPursuer: unknown policy"),
         (["--pursuer", "WavePursuer:damping=-1"], "argument --pursuer: WavePursuer:damping=-1: "),
-        (["--evader", "WavePursuer"], "argument --evader: WavePursuer: it plays the pursuer team"),
+        (
+            ["--evader", "WavePursuer"],
+            "argument --evader: WavePursuer plays the pursuer team, not the evaders",
+        ),
         (["--evader", "LearnedPolicy:path=nope.zip"], "argument --evader: LearnedPolicy:path="),
     ],
 )
