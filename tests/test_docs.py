@@ -29,7 +29,9 @@ cluster); the reason is required.
 
 **Extras.** A block that needs the ``train`` extra (stable-baselines3, a learned policy,
 ``pursuit-env train``) skips where stable-baselines3 is missing (the ``.ci/lowest`` venv), one
-that needs ``ray`` where ray is missing; the page's other blocks still run.
+that needs ``ray`` where ray is missing; the page's blocks before it still run, and those
+after it that run something skip too (they may read what it would have written); install
+lines are checked on every page whatever is installed.
 """
 
 from __future__ import annotations
@@ -206,6 +208,8 @@ def test_the_code_blocks_of_a_page_run(page, tmp_path, monkeypatch):
         try:
             if b.lang == "python" or any(runs(c) for c in commands(b.body)):
                 requires(b.body)  # install lines and CI's tools are checked whatever is installed
+                if skipped:  # a later block may read what the skipped one would have written
+                    pytest.skip(f"follows {skipped[0].partition(': ')[0]}, which was skipped")
         except pytest.skip.Exception as e:
             skipped.append(f"{b.id}: {e}")
             continue
