@@ -17,7 +17,7 @@ RLlib's env runners clip what they send to the env.
 
 Ray and torch are imported only when a module is loaded or an RLlib env is built, so
 ``import agents`` never needs them (they come with the ``ray`` extra:
-``pip install torch==2.13.0 && pip install -e '.[ray]'``).
+``agents._paths.install_hint("ray")`` says how).
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ import numpy as np
 
 from pursuit_env.sim import SimView
 
+from ._paths import install_hint
 from .base import Policy
 from .envs.scripted_team import ScriptedTeamEnv
 
@@ -56,11 +57,6 @@ _MODULE_SUBDIR = ("learner_group", "learner", "rl_module")
 #: Loaded modules by (resolved directory, mtime): a benchmark builds a policy per episode.
 _CACHE: dict[tuple[str, int], Any] = {}
 
-INSTALL_HINT = (
-    "pip install torch==2.13.0 && pip install -e '.[ray]' "
-    "(torch first, so pip does not pull a CUDA build)"
-)
-
 
 def import_ray(rllib: bool = True):
     """``ray``, or an ``ImportError`` that says how to install the ``ray`` extra.
@@ -79,7 +75,7 @@ def import_ray(rllib: bool = True):
             import ray.rllib  # noqa: F401 - RLlib comes with ray[rllib], not with plain ray
     except ImportError as e:
         what = "Ray RLlib" if rllib else "Ray"
-        raise ImportError(f"this needs {what} (the 'ray' extra): {INSTALL_HINT}") from e
+        raise ImportError(f"this needs {what} (the 'ray' extra): {install_hint('ray')}") from e
     return ray
 
 

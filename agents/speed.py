@@ -33,6 +33,8 @@ from pursuit_env.fields.harmonic import build_operator
 from pursuit_env.maps import make_map
 from pursuit_env.workspace import Workspace
 
+from ._paths import install_hint
+
 __all__ = [
     "PEERS",
     "batched_steps_per_second",
@@ -145,7 +147,7 @@ def peers() -> tuple[dict[str, Callable[[], object]], list[str]]:
         try:
             ver = version(dist)
         except PackageNotFoundError:
-            notes.append(f"{label}: not installed (pip install -e '.[bench]')")
+            notes.append(f"{label}: not installed ({install_hint('bench')})")
             continue
         errors = []
         for name in names:
